@@ -1,0 +1,434 @@
+//! Every tunable parameter, in one documented struct. `configs/default.toml` states the same
+//! values with units and sources; a test checks that file equals [`Config::default`].
+//! Partial config files are allowed: missing keys take the defaults, unknown keys are errors.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::InputError;
+use crate::io::source::Source;
+
+/// The shipped default config, with comments (what `planner config` prints).
+pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
+
+/// All parameters of the planner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub field: FieldParams,
+    pub prediction: PredictionParams,
+    pub grid: GridParams,
+}
+
+/// A value per agent class.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerClass {
+    pub car: f64,
+    pub truck: f64,
+    pub bus: f64,
+    pub motorcycle: f64,
+    pub bicycle: f64,
+    pub pedestrian: f64,
+}
+
+impl PerClass {
+    pub fn get(&self, class: crate::scene::AgentClass) -> f64 {
+        use crate::scene::AgentClass::*;
+        match class {
+            Car => self.car,
+            Truck => self.truck,
+            Bus => self.bus,
+            Motorcycle => self.motorcycle,
+            Bicycle => self.bicycle,
+            Pedestrian => self.pedestrian,
+        }
+    }
+    fn values(&self) -> [(&'static str, f64); 6] {
+        [
+            ("car", self.car),
+            ("truck", self.truck),
+            ("bus", self.bus),
+            ("motorcycle", self.motorcycle),
+            ("bicycle", self.bicycle),
+            ("pedestrian", self.pedestrian),
+        ]
+    }
+}
+
+/// Parameters of the three field components and the ablation switches.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct FieldParams {
+    pub maf: MafParams,
+    pub vrf: VrfParams,
+    pub rpf: RpfParams,
+    pub ablation: Ablation,
+}
+
+/// Unit in which speed enters the virtual-mass fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedUnit {
+    /// km/h, as in Wang et al.'s driving safety field fit (default).
+    Kmh,
+    /// m/s.
+    Ms,
+}
+
+/// Motorized-agent field (MAF).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MafParams {
+    /// Height attenuation `a(s) = q (s - s_pt)^2` [1/m^2]. Default 1e-4 (EDRF).
+    pub q: f64,
+    /// Width growth with arc length [m/m]. Default 0.04 (EDRF).
+    pub b: f64,
+    /// Width growth with mean |curvature| [m]. Default 1.0 (EDRF).
+    pub k: f64,
+    /// Initial width [m]. Default 0.5 (EDRF).
+    pub c: f64,
+    /// Velocity-variant width gain [s]. Default 0.05 (our choice; MC-Risk gives no value).
+    pub k_v: f64,
+    /// Lower bound on sigma [m]. Default 0.1 (EDRF code).
+    pub sigma_min: f64,
+    /// Upper bound on sigma [m]. Default 4.0 (about one lane).
+    pub sigma_max: f64,
+    /// Virtual-mass fit `alpha` [-]. Default 1.566e-14 (Wang et al. 2015).
+    pub alpha: f64,
+    /// Virtual-mass fit `beta` [-]. Default 6.687 (Wang et al. 2015).
+    pub beta: f64,
+    /// Virtual-mass fit `gamma` [-]. Default 0.3345 (Wang et al. 2015).
+    pub gamma: f64,
+    /// Unit of speed inside the virtual-mass fit. Default km/h (the fit's own unit).
+    pub speed_unit: SpeedUnit,
+    /// Vehicle mass m_v per class [kg] (public EDRF re-implementation).
+    pub mass: PerClass,
+    /// Type factor T per class [-] (public EDRF re-implementations).
+    pub type_factor: PerClass,
+    /// The Gaussian cross-section is truncated beyond this many sigmas [-]. Default 5.3
+    /// (exp(-5.3^2/2) < 1e-6 of the ridge height): makes rasterisation local and fast.
+    pub cutoff_sigmas: f64,
+}
+
+impl Default for MafParams {
+    fn default() -> Self {
+        Self {
+            q: 1e-4,
+            b: 0.04,
+            k: 1.0,
+            c: 0.5,
+            k_v: 0.05,
+            sigma_min: 0.1,
+            sigma_max: 4.0,
+            alpha: 1.566e-14,
+            beta: 6.687,
+            gamma: 0.3345,
+            speed_unit: SpeedUnit::Kmh,
+            mass: PerClass { car: 1500.0, truck: 8000.0, bus: 12000.0, motorcycle: 250.0, bicycle: 90.0, pedestrian: 70.0 },
+            type_factor: PerClass { car: 1.0, truck: 1.5, bus: 1.5, motorcycle: 1.0, bicycle: 1.0, pedestrian: 1.0 },
+            cutoff_sigmas: 5.3,
+        }
+    }
+}
+
+/// Shape of the VRF kernel for one VRU class.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VrfShape {
+    /// Longitudinal base extent gamma_v [m].
+    pub gamma_v: f64,
+    /// Lateral base extent delta_v [m]; must be below gamma_v.
+    pub delta_v: f64,
+}
+
+/// Vulnerable-road-user field (VRF).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VrfParams {
+    /// Peak height H [-]. Default 150 (about a car's MAF peak at 9 m/s; our choice).
+    pub h: f64,
+    /// Pedestrian kernel. Default gamma_v 1.0 m, delta_v 0.8 m (our choice).
+    pub pedestrian: VrfShape,
+    /// Bicycle kernel. Default gamma_v 1.5 m, delta_v 0.6 m (our choice).
+    pub bicycle: VrfShape,
+    /// Longitudinal growth with |v_par| [s]. Default 1.0 (our choice).
+    pub k_pl: f64,
+    /// Lateral growth with |v_perp| [s]. Default 0.3 (our choice).
+    pub k_pw: f64,
+    /// Forward shift of the centre per |v_par| [s]. Default 0.5 (our choice).
+    pub lambda_f: f64,
+}
+
+impl Default for VrfParams {
+    fn default() -> Self {
+        Self {
+            h: 150.0,
+            pedestrian: VrfShape { gamma_v: 1.0, delta_v: 0.8 },
+            bicycle: VrfShape { gamma_v: 1.5, delta_v: 0.6 },
+            k_pl: 1.0,
+            k_pw: 0.3,
+            lambda_f: 0.5,
+        }
+    }
+}
+
+/// Road penalty field (RPF).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RpfParams {
+    /// Penalty outside the drivable area [-]. Default 150 (our choice).
+    pub lambda_off: f64,
+    /// Height on opposite-direction lane centerlines [-]. Default 75 (our choice).
+    pub lambda_opp: f64,
+    /// Height on same-direction lane centerlines [-]. Default 30 (our choice; ratio lane/obstacle
+    /// after Wolf & Burdick).
+    pub lambda_same: f64,
+    /// Spread around same-direction centerlines [m]. Default 0.6 (our choice).
+    pub sigma_same: f64,
+    /// Spread around opposite-direction centerlines [m]. Default 0.9 (our choice).
+    pub sigma_opp: f64,
+    /// Lane terms are truncated beyond this many sigmas [-]. Default 5.3 (below 1e-6 of the peak).
+    pub cutoff_sigmas: f64,
+}
+
+impl Default for RpfParams {
+    fn default() -> Self {
+        Self {
+            lambda_off: 150.0,
+            lambda_opp: 75.0,
+            lambda_same: 30.0,
+            sigma_same: 0.6,
+            sigma_opp: 0.9,
+            cutoff_sigmas: 5.3,
+        }
+    }
+}
+
+/// The paper's ablations. All `false` is the full method.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ablation {
+    /// Without velocity-variant width: k_v is taken as 0.
+    pub no_velocity_width: bool,
+    /// Without VRF: VRUs get an MAF like motorized agents.
+    pub no_vrf: bool,
+    /// Without RPF: the road term is left out.
+    pub no_rpf: bool,
+}
+
+/// Which predictor serves a group of agents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorKind {
+    /// Multimodal lane-graph predictor (falls back to physics off the map).
+    LaneGraph,
+    /// Constant velocity.
+    Cv,
+    /// Constant turn rate and velocity.
+    Ctrv,
+    /// Constant acceleration.
+    Ca,
+    /// The three physics models as three modes.
+    Physics,
+    /// The agent's logged future (analysis only).
+    Oracle,
+}
+
+/// Prediction settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictionParams {
+    /// Prediction horizon [s]. Default 6.0.
+    pub horizon: f64,
+    /// Prediction step [s]. Default 0.1 (60 steps).
+    pub dt: f64,
+    /// Maximum number of modes per agent [-]. Default 6.
+    pub modes: usize,
+    /// Predictor for cars, trucks, buses and motorcycles. Default lane_graph.
+    pub motorized: PredictorKind,
+    /// Predictor for pedestrians and bicycles. Default cv.
+    pub vru: PredictorKind,
+    /// Time window used to estimate speed, acceleration and yaw rate from a track [s]. Default 0.5.
+    pub history: f64,
+    /// Braking profile deceleration [m/s^2]. Default 3.0.
+    pub brake: f64,
+    /// Accelerating profile acceleration [m/s^2]. Default 1.5.
+    pub accelerate: f64,
+    /// Probabilities of the keep / brake / accelerate speed profiles [-]. Default 0.6, 0.2, 0.2.
+    pub profile_probabilities: [f64; 3],
+    /// Time to complete a lane change [s]. Default 3.0.
+    pub lane_change_time: f64,
+    /// Time to converge from an off-centre position onto a lane [s]. Default 2.0.
+    pub merge_time: f64,
+    /// A lane is a candidate when the agent's heading differs by less than this [rad]. Default 0.8.
+    pub max_heading_error: f64,
+    /// ... and its centre is within half the lane width plus this margin [m]. Default 1.0.
+    pub lateral_margin: f64,
+    /// Scale of the lateral-offset likelihood [m]. Default 1.0.
+    pub lateral_scale: f64,
+    /// Scale of the heading-alignment likelihood [rad]. Default 0.3.
+    pub heading_scale: f64,
+    /// Lateral speed toward a neighbour lane that doubles its lane-change odds [m/s]. Default 0.5.
+    pub lateral_speed_scale: f64,
+    /// Prior probability weight of a lane change against keeping the lane [-]. Default 0.15.
+    pub lane_change_prior: f64,
+}
+
+impl Default for PredictionParams {
+    fn default() -> Self {
+        Self {
+            horizon: 6.0,
+            dt: 0.1,
+            modes: 6,
+            motorized: PredictorKind::LaneGraph,
+            vru: PredictorKind::Cv,
+            history: 0.5,
+            brake: 3.0,
+            accelerate: 1.5,
+            profile_probabilities: [0.6, 0.2, 0.2],
+            lane_change_time: 3.0,
+            merge_time: 2.0,
+            max_heading_error: 0.8,
+            lateral_margin: 1.0,
+            lateral_scale: 1.0,
+            heading_scale: 0.3,
+            lateral_speed_scale: 0.5,
+            lane_change_prior: 0.15,
+        }
+    }
+}
+
+/// The bird's-eye-view grid, centred on the ego.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GridParams {
+    /// Extent along x [m]. Default 100.
+    pub size_x: f64,
+    /// Extent along y [m]. Default 100.
+    pub size_y: f64,
+    /// Cell size [m]. Default 0.5.
+    pub resolution: f64,
+}
+
+impl Default for GridParams {
+    fn default() -> Self {
+        Self { size_x: 100.0, size_y: 100.0, resolution: 0.5 }
+    }
+}
+
+impl Config {
+    /// Loads a config file: missing keys take their defaults, unknown keys and bad values are errors.
+    pub fn load(path: &std::path::Path) -> Result<Config, InputError> {
+        let (cfg, src): (Config, Source) = Source::load(path)?;
+        cfg.validate(&src)?;
+        Ok(cfg)
+    }
+
+    /// Parses config text (for tests and embedded defaults).
+    pub fn parse(file: &str, text: &str) -> Result<Config, InputError> {
+        let (cfg, src): (Config, Source) = Source::parse(file, text)?;
+        cfg.validate(&src)?;
+        Ok(cfg)
+    }
+
+    /// MAF parameters with the ablation applied.
+    pub fn effective_maf(&self) -> MafParams {
+        let mut m = self.field.maf.clone();
+        if self.field.ablation.no_velocity_width {
+            m.k_v = 0.0;
+        }
+        m
+    }
+
+    /// Checks ranges and relations; errors name the field.
+    pub fn validate(&self, src: &Source) -> Result<(), InputError> {
+        let m = &self.field.maf;
+        let positive = [
+            ("field.maf.q", m.q),
+            ("field.maf.c", m.c),
+            ("field.maf.sigma_min", m.sigma_min),
+            ("field.maf.sigma_max", m.sigma_max),
+            ("field.maf.cutoff_sigmas", m.cutoff_sigmas),
+            ("field.vrf.h", self.field.vrf.h),
+            ("field.vrf.pedestrian.gamma_v", self.field.vrf.pedestrian.gamma_v),
+            ("field.vrf.pedestrian.delta_v", self.field.vrf.pedestrian.delta_v),
+            ("field.vrf.bicycle.gamma_v", self.field.vrf.bicycle.gamma_v),
+            ("field.vrf.bicycle.delta_v", self.field.vrf.bicycle.delta_v),
+            ("field.rpf.sigma_same", self.field.rpf.sigma_same),
+            ("field.rpf.sigma_opp", self.field.rpf.sigma_opp),
+            ("field.rpf.cutoff_sigmas", self.field.rpf.cutoff_sigmas),
+            ("prediction.horizon", self.prediction.horizon),
+            ("prediction.dt", self.prediction.dt),
+            ("prediction.history", self.prediction.history),
+            ("prediction.lane_change_time", self.prediction.lane_change_time),
+            ("prediction.merge_time", self.prediction.merge_time),
+            ("prediction.max_heading_error", self.prediction.max_heading_error),
+            ("prediction.lateral_scale", self.prediction.lateral_scale),
+            ("prediction.heading_scale", self.prediction.heading_scale),
+            ("prediction.lateral_speed_scale", self.prediction.lateral_speed_scale),
+            ("grid.size_x", self.grid.size_x),
+            ("grid.size_y", self.grid.size_y),
+            ("grid.resolution", self.grid.resolution),
+        ];
+        for (name, v) in positive {
+            if v <= 0.0 {
+                return Err(src.error(name, format!("expected a positive number, found {v}")));
+            }
+        }
+        let non_negative = [
+            ("field.maf.b", m.b),
+            ("field.maf.k", m.k),
+            ("field.maf.k_v", m.k_v),
+            ("field.maf.alpha", m.alpha),
+            ("field.maf.beta", m.beta),
+            ("field.maf.gamma", m.gamma),
+            ("field.vrf.k_pl", self.field.vrf.k_pl),
+            ("field.vrf.k_pw", self.field.vrf.k_pw),
+            ("field.vrf.lambda_f", self.field.vrf.lambda_f),
+            ("field.rpf.lambda_off", self.field.rpf.lambda_off),
+            ("field.rpf.lambda_opp", self.field.rpf.lambda_opp),
+            ("field.rpf.lambda_same", self.field.rpf.lambda_same),
+            ("prediction.brake", self.prediction.brake),
+            ("prediction.accelerate", self.prediction.accelerate),
+            ("prediction.lateral_margin", self.prediction.lateral_margin),
+            ("prediction.lane_change_prior", self.prediction.lane_change_prior),
+        ];
+        for (name, v) in non_negative {
+            if v < 0.0 {
+                return Err(src.error(name, format!("expected a number >= 0, found {v}")));
+            }
+        }
+        for (table, name) in [(&m.mass, "field.maf.mass"), (&m.type_factor, "field.maf.type_factor")] {
+            for (class, v) in table.values() {
+                if v <= 0.0 {
+                    return Err(src.error(&format!("{name}.{class}"), format!("expected a positive number, found {v}")));
+                }
+            }
+        }
+        if m.sigma_min > m.sigma_max {
+            return Err(src.error("field.maf.sigma_min", "expected sigma_min <= sigma_max"));
+        }
+        for (name, s) in [("pedestrian", self.field.vrf.pedestrian), ("bicycle", self.field.vrf.bicycle)] {
+            if s.gamma_v <= s.delta_v {
+                return Err(src.error(
+                    &format!("field.vrf.{name}.gamma_v"),
+                    format!("expected gamma_v > delta_v (forward extent wider than sideways), found {} <= {}", s.gamma_v, s.delta_v),
+                ));
+            }
+        }
+        let p = &self.prediction;
+        if p.modes == 0 {
+            return Err(src.error("prediction.modes", "expected at least 1 mode"));
+        }
+        if p.dt > p.horizon {
+            return Err(src.error("prediction.dt", "expected dt <= horizon"));
+        }
+        if p.profile_probabilities.iter().any(|&x| x < 0.0) || p.profile_probabilities.iter().sum::<f64>() <= 0.0 {
+            return Err(src.error("prediction.profile_probabilities", "expected three weights >= 0 with a positive sum"));
+        }
+        if self.grid.resolution > self.grid.size_x.min(self.grid.size_y) {
+            return Err(src.error("grid.resolution", "expected a cell smaller than the grid"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,233 @@
+//! Motorized-agent field (MAF), one predicted mode at a time:
+//! `MAF_m(s, d) = a(s) exp(-d^2 / (2 sigma(s)^2))`, `a(s) = q (s - s_pt)^2`,
+//! `sigma(s) = clamp((b + k kappa_bar) s + k_v |v(s)| + c, sigma_min, sigma_max)`,
+//! scaled by the mode probability and the path-aggregated virtual mass
+//! `M_bar = (1/s_pt) int_0^s_pt m_v T (alpha v(s)^beta + gamma) ds`.
+
+use crate::config::{MafParams, SpeedUnit};
+use crate::geometry::{Polyline, Vec2};
+use crate::predict::Mode;
+
+use super::grid::Grid;
+use super::tube::{Foot, Scratch, Tube};
+
+/// The field of one predicted mode of one agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeField {
+    pub tube: Tube,
+    /// Predicted speed at each vertex [m/s].
+    speeds: Vec<f64>,
+    /// Total path length s_pt [m].
+    pub s_pt: f64,
+    /// Arc-length-weighted mean |curvature| [1/m].
+    pub kappa_bar: f64,
+    /// Path-aggregated virtual mass M_bar [kg].
+    pub mass: f64,
+    /// Mode probability p_m.
+    pub probability: f64,
+    /// p_m * M_bar * q: the factor in front of (s - s_pt)^2.
+    scale: f64,
+    /// Width growth per metre: b + k * kappa_bar.
+    growth: f64,
+    k_v: f64,
+    c: f64,
+    sigma_min: f64,
+    sigma_max: f64,
+    cutoff: f64,
+}
+
+/// `m_v T (alpha (c_u v)^beta + gamma)`: the virtual mass at speed `v` [m/s].
+pub fn virtual_mass(p: &MafParams, m_v: f64, t: f64, v: f64) -> f64 {
+    let vu = speed_in_fit_unit(p, v);
+    m_v * t * (p.alpha * vu.powf(p.beta) + p.gamma)
+}
+
+fn speed_in_fit_unit(p: &MafParams, v: f64) -> f64 {
+    match p.speed_unit {
+        SpeedUnit::Kmh => v.abs() * 3.6,
+        SpeedUnit::Ms => v.abs(),
+    }
+}
+
+/// `(1/L) int_0^L M(s) ds` with the speed linear between vertices: exact per segment.
+pub fn aggregated_mass(p: &MafParams, m_v: f64, t: f64, stations: &[f64], speeds: &[f64]) -> f64 {
+    let total = stations.last().copied().unwrap_or(0.0);
+    if total <= 0.0 {
+        return virtual_mass(p, m_v, t, speeds.first().copied().unwrap_or(0.0));
+    }
+    let mut integral = 0.0;
+    for k in 0..stations.len() - 1 {
+        let len = stations[k + 1] - stations[k];
+        let (a, b) = (speed_in_fit_unit(p, speeds[k]), speed_in_fit_unit(p, speeds[k + 1]));
+        // int of (linear v)^beta over the segment.
+        let mean_pow = if (b - a).abs() < 1e-9 * (1.0 + a.abs()) {
+            a.powf(p.beta)
+        } else {
+            (b.powf(p.beta + 1.0) - a.powf(p.beta + 1.0)) / ((p.beta + 1.0) * (b - a))
+        };
+        integral += len * (p.alpha * mean_pow + p.gamma);
+    }
+    m_v * t * integral / total
+}
+
+impl ModeField {
+    /// The field of `mode` for an agent of mass `m_v` and type factor `t`; `None` when the mode
+    /// does not move (s_pt = 0 makes a(s) vanish).
+    pub fn new(mode: &Mode, m_v: f64, t: f64, p: &MafParams) -> Option<ModeField> {
+        // Merge points closer than 1 mm, keeping the latest speed.
+        let mut pts: Vec<Vec2> = Vec::with_capacity(mode.points.len());
+        let mut speeds: Vec<f64> = Vec::with_capacity(mode.points.len());
+        for mp in &mode.points {
+            match pts.last() {
+                Some(q) if (mp.pos - q).norm() < 1e-3 => *speeds.last_mut().unwrap() = mp.v,
+                _ => {
+                    pts.push(mp.pos);
+                    speeds.push(mp.v);
+                }
+            }
+        }
+        if pts.len() < 2 {
+            return None;
+        }
+        let line = Polyline::new(pts.iter().copied())?;
+        let s_pt = line.length();
+        let kappa_bar = line.mean_abs_curvature();
+        let mass = aggregated_mass(p, m_v, t, line.stations(), &speeds);
+        let growth = p.b + p.k * kappa_bar;
+        let st = line.stations();
+        let sig: Vec<f64> = (0..st.len()).map(|k| (growth * st[k] + p.k_v * speeds[k].abs() + p.c).clamp(p.sigma_min, p.sigma_max)).collect();
+        let tube = Tube::new(line.points(), |k| p.cutoff_sigmas * sig[k].max(sig[k + 1]), |k| p.cutoff_sigmas * sig[k]);
+        let field = ModeField {
+            tube,
+            speeds,
+            s_pt,
+            kappa_bar,
+            mass,
+            probability: mode.probability,
+            scale: mode.probability * mass * p.q,
+            growth,
+            k_v: p.k_v,
+            c: p.c,
+            sigma_min: p.sigma_min,
+            sigma_max: p.sigma_max,
+            cutoff: p.cutoff_sigmas,
+        };
+        Some(field)
+    }
+
+    /// sigma at arc length `s` with speed `v`.
+    #[inline]
+    pub fn sigma(&self, s: f64, v: f64) -> f64 {
+        (self.growth * s + self.k_v * v.abs() + self.c).clamp(self.sigma_min, self.sigma_max)
+    }
+
+    /// Ridge height at arc length `s` including probability and mass: p M_bar a(s).
+    pub fn height(&self, s: f64) -> f64 {
+        self.scale * (s - self.s_pt).powi(2)
+    }
+
+    #[inline]
+    fn speed_at(&self, f: &Foot) -> (f64, f64) {
+        let sg = &self.tube.segs[f.seg];
+        let (v0, v1) = (self.speeds[f.seg], self.speeds[f.seg + 1]);
+        (v0 + (v1 - v0) * f.along / sg.len, (v1 - v0) / sg.len)
+    }
+
+    /// Value at a foot point.
+    #[inline]
+    pub fn value_at(&self, f: &Foot) -> f64 {
+        let s = self.tube.segs[f.seg].s0 + f.along;
+        let (v, _) = self.speed_at(f);
+        let sigma = self.sigma(s, v);
+        if f.d2 > (self.cutoff * sigma).powi(2) {
+            return 0.0;
+        }
+        self.height(s) * (-f.d2 / (2.0 * sigma * sigma)).exp()
+    }
+
+    /// Value at `p`.
+    pub fn value(&self, p: Vec2) -> f64 {
+        self.tube.nearest(p).map_or(0.0, |f| self.value_at(&f))
+    }
+
+    /// Value and analytic gradient at `p`.
+    pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
+        let Some(f) = self.tube.nearest(p) else { return (0.0, Vec2::zeros()) };
+        let sg = &self.tube.segs[f.seg];
+        let s = sg.s0 + f.along;
+        let (v, dv_ds) = self.speed_at(&f);
+        let raw = self.growth * s + self.k_v * v.abs() + self.c;
+        let sigma = raw.clamp(self.sigma_min, self.sigma_max);
+        if f.d2 > (self.cutoff * sigma).powi(2) {
+            return (0.0, Vec2::zeros());
+        }
+        let clamped = raw < self.sigma_min || raw > self.sigma_max;
+        let dsigma_ds = if clamped { 0.0 } else { self.growth + self.k_v * v.signum() * dv_ds };
+        let e = (-f.d2 / (2.0 * sigma * sigma)).exp();
+        let a = self.height(s);
+        let value = a * e;
+        // dV/ds = e (a' + a d^2 sigma' / sigma^3); dV/d(d^2) = -a e / (2 sigma^2).
+        let da_ds = 2.0 * self.scale * (s - self.s_pt);
+        let dv_ds_total = e * (da_ds + a * f.d2 * dsigma_ds / sigma.powi(3));
+        let dv_dd2 = -value / (2.0 * sigma * sigma);
+        let (grad_s, grad_d2) = sg.foot_gradients(p, &f);
+        (value, grad_s * dv_ds_total + grad_d2 * dv_dd2)
+    }
+
+    /// Adds the mode's field to `out` over `grid`.
+    pub fn raster_add(&self, grid: &Grid, scratch: &mut Scratch, out: &mut [f64]) {
+        self.tube.raster(grid, scratch, |cell, f| out[cell] += self.value_at(f));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::v2;
+    use crate::predict::ModePoint;
+    use approx::assert_relative_eq;
+
+    fn straight(v: f64, len: f64) -> Mode {
+        let n = 60;
+        let points = (0..=n).map(|k| ModePoint { t: k as f64 * 0.1, pos: v2(len * k as f64 / n as f64, 0.0), v }).collect();
+        Mode { probability: 1.0, points }
+    }
+
+    #[test]
+    fn virtual_mass_matches_hand_value() {
+        let p = MafParams::default();
+        // 10 m/s = 36 km/h: 1500 * (1.566e-14 * 36^6.687 + 0.3345).
+        let expect = 1500.0 * (1.566e-14 * 36f64.powf(6.687) + 0.3345);
+        assert_relative_eq!(virtual_mass(&p, 1500.0, 1.0, 10.0), expect, max_relative = 1e-12);
+        // Constant speed: the aggregate equals the point value.
+        assert_relative_eq!(aggregated_mass(&p, 1500.0, 1.0, &[0.0, 5.0, 20.0], &[10.0, 10.0, 10.0]), expect, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn aggregated_mass_integrates_a_speed_ramp() {
+        // Linear ramp 0 -> 30 m/s over one segment, beta = 2, alpha = 1, gamma = 0, speed in m/s:
+        // mean of v^2 = 30^2 / 3 = 300.
+        let p = MafParams { alpha: 1.0, beta: 2.0, gamma: 0.0, speed_unit: SpeedUnit::Ms, ..MafParams::default() };
+        assert_relative_eq!(aggregated_mass(&p, 1.0, 1.0, &[0.0, 10.0], &[0.0, 30.0]), 300.0, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn hand_computed_point_on_a_straight_mode() {
+        // 60 m at 10 m/s: s_pt = 60, kappa = 0, sigma(20) = 0.04*20 + 0.05*10 + 0.5 = 1.8.
+        let p = MafParams::default();
+        let f = ModeField::new(&straight(10.0, 60.0), 1500.0, 1.0, &p).unwrap();
+        let m = virtual_mass(&p, 1500.0, 1.0, 10.0);
+        let expect = m * 1e-4 * 40f64.powi(2) * (-1.0f64 / (2.0 * 1.8 * 1.8)).exp();
+        assert_relative_eq!(f.value(v2(20.0, 1.0)), expect, max_relative = 1e-12);
+        // On the ridge at the start: q s_pt^2 M.
+        assert_relative_eq!(f.value(v2(0.0, 0.0)), m * 1e-4 * 3600.0, max_relative = 1e-12);
+        // Behind the start and beyond the end: zero.
+        assert_eq!(f.value(v2(-0.5, 0.0)), 0.0);
+        assert_eq!(f.value(v2(60.5, 0.3)), 0.0);
+    }
+
+    #[test]
+    fn standing_mode_has_no_field() {
+        assert!(ModeField::new(&straight(0.0, 0.0), 1500.0, 1.0, &MafParams::default()).is_none());
+    }
+}

@@ -1,0 +1,165 @@
+//! The MC-Risk field `R(x, y) = sum_i MAF_i + sum_k VRF_k + RPF`, composed from per-agent
+//! components that stay addressable (risk identification needs actor i's own field).
+
+pub mod grid;
+pub mod maf;
+pub mod rpf;
+pub mod tube;
+pub mod vrf;
+
+use crate::config::Config;
+use crate::geometry::{Polyline, Vec2};
+use crate::predict::Prediction;
+use crate::scene::{AgentClass, Map};
+
+pub use grid::{Grid, Stats};
+pub use maf::ModeField;
+pub use rpf::RpfField;
+pub use tube::Scratch;
+pub use vrf::VrfField;
+
+/// The field of one agent.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Component {
+    /// Motorized agents (and VRUs under the "without VRF" ablation): one field per mode.
+    Maf(Vec<ModeField>),
+    Vrf(VrfField),
+}
+
+/// One agent's contribution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentField {
+    /// Index of the agent in the scenario.
+    pub agent: usize,
+    pub id: String,
+    pub class: AgentClass,
+    pub component: Component,
+}
+
+impl AgentField {
+    pub fn value(&self, p: Vec2) -> f64 {
+        match &self.component {
+            Component::Maf(modes) => modes.iter().map(|m| m.value(p)).sum(),
+            Component::Vrf(v) => v.value(p),
+        }
+    }
+
+    pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
+        match &self.component {
+            Component::Maf(modes) => modes.iter().fold((0.0, Vec2::zeros()), |(v, g), m| {
+                let (mv, mg) = m.value_grad(p);
+                (v + mv, g + mg)
+            }),
+            Component::Vrf(v) => v.value_grad(p),
+        }
+    }
+
+    /// Adds this agent's field to `out`.
+    pub fn raster_add(&self, grid: &Grid, scratch: &mut Scratch, out: &mut [f64]) {
+        match &self.component {
+            Component::Maf(modes) => modes.iter().for_each(|m| m.raster_add(grid, scratch, out)),
+            Component::Vrf(v) => v.raster_add(grid, out),
+        }
+    }
+
+    pub fn is_vrf(&self) -> bool {
+        matches!(self.component, Component::Vrf(_))
+    }
+}
+
+/// What the ego contributes to the road field: its route and reference path.
+pub struct EgoRoute<'a> {
+    pub route: &'a [usize],
+    pub reference: &'a Polyline,
+}
+
+/// The composed scene field at one instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    pub agents: Vec<AgentField>,
+    /// The road term; `None` without a map or under the "without RPF" ablation.
+    pub road: Option<RpfField>,
+}
+
+/// The rasterised field, by component.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layers {
+    pub grid: Grid,
+    pub maf: Vec<f64>,
+    pub vrf: Vec<f64>,
+    pub rpf: Vec<f64>,
+    pub total: Vec<f64>,
+}
+
+impl Layers {
+    pub fn new(grid: Grid) -> Layers {
+        let n = grid.len();
+        Layers { grid, maf: vec![0.0; n], vrf: vec![0.0; n], rpf: vec![0.0; n], total: vec![0.0; n] }
+    }
+}
+
+impl Field {
+    /// Builds the field from predictions. VRUs get a VRF (or, under the ablation, an MAF over
+    /// their predicted modes); motorized agents an MAF.
+    pub fn build(map: &Map, agents: &[crate::scene::Agent], predictions: &[Prediction], ego: Option<EgoRoute<'_>>, cfg: &Config) -> Field {
+        let maf = cfg.effective_maf();
+        let ab = &cfg.field.ablation;
+        let fields = predictions
+            .iter()
+            .map(|pr| {
+                let a = &agents[pr.agent];
+                let component = if a.class.is_vru() && !ab.no_vrf {
+                    Component::Vrf(VrfField::new(&pr.state, a.class, &cfg.field.vrf))
+                } else {
+                    let (m, t) = (maf.mass.get(a.class), maf.type_factor.get(a.class));
+                    Component::Maf(pr.modes.iter().filter_map(|mode| ModeField::new(mode, m, t, &maf)).collect())
+                };
+                AgentField { agent: pr.agent, id: a.id.clone(), class: a.class, component }
+            })
+            .collect();
+        let road = match ego {
+            Some(e) if !ab.no_rpf && !map.is_empty() => Some(RpfField::new(map, e.route, e.reference, &cfg.field.rpf)),
+            _ => None,
+        };
+        Field { agents: fields, road }
+    }
+
+    /// R(p).
+    pub fn value(&self, p: Vec2) -> f64 {
+        self.agents.iter().map(|a| a.value(p)).sum::<f64>() + self.road.as_ref().map_or(0.0, |r| r.value(p))
+    }
+
+    /// R(p) and its analytic gradient.
+    pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
+        let init = self.road.as_ref().map_or((0.0, Vec2::zeros()), |r| r.value_grad(p));
+        self.agents.iter().fold(init, |(v, g), a| {
+            let (av, ag) = a.value_grad(p);
+            (v + av, g + ag)
+        })
+    }
+
+    /// Rasterises every component into `layers` (cleared first).
+    pub fn rasterize(&self, layers: &mut Layers, scratch: &mut Scratch) {
+        let grid = layers.grid;
+        for l in [&mut layers.maf, &mut layers.vrf, &mut layers.rpf] {
+            l.iter_mut().for_each(|v| *v = 0.0);
+        }
+        for a in &self.agents {
+            let out = if a.is_vrf() { &mut layers.vrf } else { &mut layers.maf };
+            a.raster_add(&grid, scratch, out);
+        }
+        if let Some(r) = &self.road {
+            r.raster_add(&grid, scratch, &mut layers.rpf);
+        }
+        for (i, t) in layers.total.iter_mut().enumerate() {
+            *t = layers.maf[i] + layers.vrf[i] + layers.rpf[i];
+        }
+    }
+
+    /// Rasterises one agent's own field.
+    pub fn rasterize_agent(&self, k: usize, grid: &Grid, scratch: &mut Scratch) -> Vec<f64> {
+        let mut out = vec![0.0; grid.len()];
+        self.agents[k].raster_add(grid, scratch, &mut out);
+        out
+    }
+}

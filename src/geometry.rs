@@ -1,0 +1,320 @@
+//! Plane geometry shared by the map, prediction and the fields: points, polylines with arc
+//! length, polygons. World frame: x east, y north, angles counter-clockwise from +x.
+
+use std::f64::consts::PI;
+
+/// A point or vector in the plane, in metres.
+pub type Vec2 = nalgebra::Vector2<f64>;
+
+/// Shorthand constructor.
+#[inline]
+pub fn v2(x: f64, y: f64) -> Vec2 {
+    Vec2::new(x, y)
+}
+
+/// The vector rotated by +90 degrees (the left normal of a direction).
+#[inline]
+pub fn left_normal(u: Vec2) -> Vec2 {
+    v2(-u.y, u.x)
+}
+
+/// 2-D cross product (z component).
+#[inline]
+pub fn cross(a: Vec2, b: Vec2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Unit vector of heading `yaw`.
+#[inline]
+pub fn heading(yaw: f64) -> Vec2 {
+    v2(yaw.cos(), yaw.sin())
+}
+
+/// Wraps an angle to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut a = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if a <= -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// Axis-aligned box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    pub min: Vec2,
+    pub max: Vec2,
+}
+
+impl Aabb {
+    /// The empty box (grows with [`Aabb::include`]).
+    pub fn empty() -> Self {
+        Self { min: v2(f64::INFINITY, f64::INFINITY), max: v2(f64::NEG_INFINITY, f64::NEG_INFINITY) }
+    }
+    pub fn include(&mut self, p: Vec2) {
+        self.min = self.min.inf(&p);
+        self.max = self.max.sup(&p);
+    }
+    pub fn of(points: impl IntoIterator<Item = Vec2>) -> Self {
+        let mut b = Self::empty();
+        points.into_iter().for_each(|p| b.include(p));
+        b
+    }
+    pub fn expanded(&self, r: f64) -> Self {
+        Self { min: self.min - v2(r, r), max: self.max + v2(r, r) }
+    }
+    pub fn contains(&self, p: Vec2) -> bool {
+        p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
+    }
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x
+    }
+}
+
+/// A polyline with cumulative arc length; consecutive duplicate points are removed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polyline {
+    points: Vec<Vec2>,
+    /// Arc length at each point.
+    s: Vec<f64>,
+}
+
+/// Where a point projects onto a polyline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Projection {
+    /// Arc length of the foot point.
+    pub s: f64,
+    /// Signed lateral offset, positive to the left of the direction of travel.
+    pub d: f64,
+    /// Index of the segment holding the foot point.
+    pub segment: usize,
+    /// Foot point.
+    pub foot: Vec2,
+}
+
+impl Polyline {
+    /// Builds a polyline; returns `None` when fewer than two distinct points remain.
+    pub fn new(points: impl IntoIterator<Item = Vec2>) -> Option<Self> {
+        let mut pts: Vec<Vec2> = Vec::new();
+        for p in points {
+            if pts.last().is_none_or(|q: &Vec2| (p - q).norm() > 1e-9) {
+                pts.push(p);
+            }
+        }
+        if pts.len() < 2 {
+            return None;
+        }
+        let mut s = Vec::with_capacity(pts.len());
+        s.push(0.0);
+        for w in pts.windows(2) {
+            s.push(s.last().unwrap() + (w[1] - w[0]).norm());
+        }
+        Some(Self { points: pts, s })
+    }
+
+    pub fn points(&self) -> &[Vec2] {
+        &self.points
+    }
+    /// Arc length at each point.
+    pub fn stations(&self) -> &[f64] {
+        &self.s
+    }
+    pub fn length(&self) -> f64 {
+        *self.s.last().unwrap()
+    }
+    pub fn first(&self) -> Vec2 {
+        self.points[0]
+    }
+    pub fn last(&self) -> Vec2 {
+        *self.points.last().unwrap()
+    }
+
+    /// Segment index containing arc length `s` (clamped to the polyline).
+    fn segment_at(&self, s: f64) -> usize {
+        let i = self.s.partition_point(|&x| x <= s);
+        i.clamp(1, self.points.len() - 1) - 1
+    }
+
+    /// Point at arc length `s`; beyond the ends the end segments are extended.
+    pub fn point_at(&self, s: f64) -> Vec2 {
+        let i = self.segment_at(s);
+        let (a, b) = (self.points[i], self.points[i + 1]);
+        let len = self.s[i + 1] - self.s[i];
+        a + (b - a) * ((s - self.s[i]) / len)
+    }
+
+    /// Unit tangent at arc length `s`.
+    pub fn tangent_at(&self, s: f64) -> Vec2 {
+        let i = self.segment_at(s);
+        (self.points[i + 1] - self.points[i]).normalize()
+    }
+
+    /// Heading at arc length `s`.
+    pub fn heading_at(&self, s: f64) -> f64 {
+        let t = self.tangent_at(s);
+        t.y.atan2(t.x)
+    }
+
+    /// Nearest point on the polyline (clamped to its ends).
+    pub fn project(&self, p: Vec2) -> Projection {
+        let mut best = (f64::INFINITY, 0usize, 0.0);
+        for i in 0..self.points.len() - 1 {
+            let a = self.points[i];
+            let ab = self.points[i + 1] - a;
+            let len = self.s[i + 1] - self.s[i];
+            let t = ((p - a).dot(&ab) / (len * len)).clamp(0.0, 1.0);
+            let d2 = (a + ab * t - p).norm_squared();
+            if d2 < best.0 {
+                best = (d2, i, t);
+            }
+        }
+        let (_, i, t) = best;
+        let a = self.points[i];
+        let ab = self.points[i + 1] - a;
+        let foot = a + ab * t;
+        let d = cross(ab.normalize(), p - a);
+        Projection { s: self.s[i] + t * (self.s[i + 1] - self.s[i]), d, segment: i, foot }
+    }
+
+    /// The polyline shifted sideways by `offset` (left positive), with mitred joints.
+    pub fn offset(&self, offset: f64) -> Vec<Vec2> {
+        let n = self.points.len();
+        (0..n)
+            .map(|i| {
+                let prev = if i > 0 { Some((self.points[i] - self.points[i - 1]).normalize()) } else { None };
+                let next = if i + 1 < n { Some((self.points[i + 1] - self.points[i]).normalize()) } else { None };
+                let dir = match (prev, next) {
+                    (Some(a), Some(b)) => {
+                        let m = a + b;
+                        if m.norm() < 1e-9 { a } else { m.normalize() }
+                    }
+                    (Some(a), None) | (None, Some(a)) => a,
+                    (None, None) => unreachable!(),
+                };
+                let normal = left_normal(dir);
+                // Mitre: keep the offset distance to both adjacent segments, bounded for sharp turns.
+                let scale = match prev {
+                    Some(a) => (1.0 / normal.dot(&left_normal(a)).max(0.5)).min(2.0),
+                    None => 1.0,
+                };
+                self.points[i] + normal * (offset * scale)
+            })
+            .collect()
+    }
+
+    /// Total absolute turning divided by length: the arc-length-weighted mean |curvature|.
+    pub fn mean_abs_curvature(&self) -> f64 {
+        let mut turn = 0.0;
+        for w in self.points.windows(3) {
+            let a = w[1] - w[0];
+            let b = w[2] - w[1];
+            turn += cross(a, b).atan2(a.dot(&b)).abs();
+        }
+        turn / self.length()
+    }
+
+    /// Resamples at (about) `step` metres, keeping both ends.
+    pub fn resample(&self, step: f64) -> Polyline {
+        let n = (self.length() / step).ceil().max(1.0) as usize;
+        let pts = (0..=n).map(|k| self.point_at(self.length() * k as f64 / n as f64));
+        Polyline::new(pts).expect("resampling keeps a non-degenerate polyline")
+    }
+}
+
+/// A simple polygon (either orientation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    pub points: Vec<Vec2>,
+    pub bbox: Aabb,
+}
+
+impl Polygon {
+    pub fn new(points: Vec<Vec2>) -> Self {
+        let bbox = Aabb::of(points.iter().copied());
+        Self { points, bbox }
+    }
+
+    /// Even-odd point containment (boundary points may go either way).
+    pub fn contains(&self, p: Vec2) -> bool {
+        if !self.bbox.contains(p) {
+            return false;
+        }
+        let mut inside = false;
+        let n = self.points.len();
+        let mut j = n - 1;
+        for i in 0..n {
+            let (a, b) = (self.points[i], self.points[j]);
+            if (a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x {
+                inside = !inside;
+            }
+            j = i;
+        }
+        inside
+    }
+
+    /// The x coordinates where the horizontal line at `y` crosses the boundary, unsorted.
+    pub fn crossings(&self, y: f64, out: &mut Vec<f64>) {
+        out.clear();
+        let n = self.points.len();
+        let mut j = n - 1;
+        for i in 0..n {
+            let (a, b) = (self.points[i], self.points[j]);
+            if (a.y > y) != (b.y > y) {
+                out.push((b.x - a.x) * (y - a.y) / (b.y - a.y) + a.x);
+            }
+            j = i;
+        }
+    }
+
+    pub fn area(&self) -> f64 {
+        let n = self.points.len();
+        (0..n).map(|i| cross(self.points[i], self.points[(i + 1) % n])).sum::<f64>().abs() / 2.0
+    }
+}
+
+/// Oriented rectangle corners (counter-clockwise) of a footprint centred at `c` with heading `yaw`.
+pub fn box_corners(c: Vec2, yaw: f64, length: f64, width: f64) -> [Vec2; 4] {
+    let u = heading(yaw) * (length / 2.0);
+    let n = left_normal(heading(yaw)) * (width / 2.0);
+    [c + u - n, c + u + n, c - u + n, c - u - n]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn projection_and_arc_length() {
+        let pl = Polyline::new([v2(0.0, 0.0), v2(10.0, 0.0), v2(10.0, 10.0)]).unwrap();
+        assert_relative_eq!(pl.length(), 20.0);
+        let pr = pl.project(v2(4.0, 2.0));
+        assert_relative_eq!(pr.s, 4.0);
+        assert_relative_eq!(pr.d, 2.0);
+        let pr = pl.project(v2(12.0, 5.0));
+        assert_relative_eq!(pr.s, 15.0);
+        assert_relative_eq!(pr.d, -2.0);
+        assert_relative_eq!(pl.point_at(15.0), v2(10.0, 5.0));
+        // Total turn of 90 degrees over 20 m.
+        assert_relative_eq!(pl.mean_abs_curvature(), std::f64::consts::FRAC_PI_2 / 20.0);
+    }
+
+    #[test]
+    fn degenerate_polyline_rejected() {
+        assert!(Polyline::new([v2(1.0, 1.0), v2(1.0, 1.0)]).is_none());
+    }
+
+    #[test]
+    fn polygon_contains() {
+        let sq = Polygon::new(box_corners(v2(0.0, 0.0), 0.3, 4.0, 2.0).to_vec());
+        assert!(sq.contains(v2(0.0, 0.0)));
+        assert!(!sq.contains(v2(3.0, 0.0)));
+        assert_relative_eq!(sq.area(), 8.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn angle_wrapping() {
+        assert_relative_eq!(wrap_angle(3.0 * PI), PI);
+        assert_relative_eq!(wrap_angle(-0.5), -0.5);
+    }
+}

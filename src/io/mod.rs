@@ -1,0 +1,4 @@
+//! Reading input files.
+
+pub mod scenario;
+pub mod source;

@@ -1,0 +1,19 @@
+//! planner: the MC-Risk multi-component risk field (motorized agents, vulnerable road users,
+//! road topology) and the tools around it.
+//!
+//! - [`scene`]: map, agents and ego; [`io`] reads scenario and config files.
+//! - [`predict`]: multimodal prediction behind one trait.
+//! - [`field`]: MAF, VRF, RPF and their composition, as values, gradients and grids.
+//! - [`plot`]: SVG pictures.
+
+pub mod config;
+pub mod error;
+pub mod field;
+pub mod geometry;
+pub mod io;
+pub mod plot;
+pub mod predict;
+pub mod scene;
+
+pub use config::Config;
+pub use error::InputError;

@@ -1,0 +1,243 @@
+//! The validated scene: map with lane graph, agents with timed tracks, and the ego.
+//! Built from a scenario file by [`crate::io::scenario`]; everything here is already checked.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{box_corners, heading, wrap_angle, Polygon, Polyline, Vec2};
+
+/// Traffic participant class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentClass {
+    Car,
+    Truck,
+    Bus,
+    Motorcycle,
+    Bicycle,
+    Pedestrian,
+}
+
+impl AgentClass {
+    /// Car, truck, bus, motorcycle.
+    pub fn is_motorized(self) -> bool {
+        !self.is_vru()
+    }
+    /// Bicycle, pedestrian.
+    pub fn is_vru(self) -> bool {
+        matches!(self, AgentClass::Bicycle | AgentClass::Pedestrian)
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentClass::Car => "car",
+            AgentClass::Truck => "truck",
+            AgentClass::Bus => "bus",
+            AgentClass::Motorcycle => "motorcycle",
+            AgentClass::Bicycle => "bicycle",
+            AgentClass::Pedestrian => "pedestrian",
+        }
+    }
+}
+
+/// One timed state of an agent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentState {
+    /// Time [s].
+    pub t: f64,
+    /// Centre position in the world [m].
+    pub pos: Vec2,
+    /// Heading [rad].
+    pub yaw: f64,
+    /// Speed along the heading [m/s].
+    pub v: f64,
+    /// World velocity vector [m/s]; defaults to `v` along the heading.
+    pub vel: Vec2,
+    /// Longitudinal acceleration [m/s^2].
+    pub acc: f64,
+}
+
+/// A track: states with strictly increasing time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    pub states: Vec<AgentState>,
+}
+
+impl Track {
+    pub fn start(&self) -> f64 {
+        self.states[0].t
+    }
+    pub fn end(&self) -> f64 {
+        self.states.last().unwrap().t
+    }
+
+    /// State at time `t` by linear interpolation (yaw along the shorter arc); `None` outside the
+    /// track. A track of a single state is a static obstacle, present at every time.
+    pub fn state_at(&self, t: f64) -> Option<AgentState> {
+        const EPS: f64 = 1e-9;
+        if self.states.len() == 1 {
+            return Some(AgentState { t, ..self.states[0] });
+        }
+        if t < self.start() - EPS || t > self.end() + EPS {
+            return None;
+        }
+        let i = self.states.partition_point(|s| s.t <= t);
+        if i == 0 {
+            return Some(self.states[0]);
+        }
+        if i >= self.states.len() {
+            return Some(*self.states.last().unwrap());
+        }
+        let (a, b) = (&self.states[i - 1], &self.states[i]);
+        let w = (t - a.t) / (b.t - a.t);
+        Some(AgentState {
+            t,
+            pos: a.pos + (b.pos - a.pos) * w,
+            yaw: wrap_angle(a.yaw + wrap_angle(b.yaw - a.yaw) * w),
+            v: a.v + (b.v - a.v) * w,
+            vel: a.vel + (b.vel - a.vel) * w,
+            acc: a.acc + (b.acc - a.acc) * w,
+        })
+    }
+}
+
+/// A traffic participant other than the ego.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agent {
+    pub id: String,
+    pub class: AgentClass,
+    /// Footprint length [m].
+    pub length: f64,
+    /// Footprint width [m].
+    pub width: f64,
+    pub track: Track,
+}
+
+impl Agent {
+    /// Footprint corners at a state.
+    pub fn footprint(&self, s: &AgentState) -> [Vec2; 4] {
+        box_corners(s.pos, s.yaw, self.length, self.width)
+    }
+}
+
+/// A lateral neighbour of a lane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Neighbour {
+    pub lane: usize,
+    pub same_direction: bool,
+}
+
+/// A lane: centerline in driving direction, width, polygon and graph links (indices into `Map::lanes`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lane {
+    pub id: String,
+    pub centerline: Polyline,
+    /// Mean width [m].
+    pub width: f64,
+    pub polygon: Polygon,
+    pub successors: Vec<usize>,
+    pub predecessors: Vec<usize>,
+    pub left: Option<Neighbour>,
+    pub right: Option<Neighbour>,
+}
+
+/// The road map.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Map {
+    pub lanes: Vec<Lane>,
+    /// Extra drivable polygons beyond the lanes (the drivable area is the union of both).
+    pub drivable_extra: Vec<Polygon>,
+    pub crosswalks: Vec<Polygon>,
+}
+
+impl Map {
+    pub fn lane_index(&self, id: &str) -> Option<usize> {
+        self.lanes.iter().position(|l| l.id == id)
+    }
+
+    /// All polygons whose union is the drivable area.
+    pub fn drivable_polygons(&self) -> impl Iterator<Item = &Polygon> {
+        self.lanes.iter().map(|l| &l.polygon).chain(self.drivable_extra.iter())
+    }
+
+    pub fn is_drivable(&self, p: Vec2) -> bool {
+        self.drivable_polygons().any(|poly| poly.contains(p))
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.lanes.is_empty() && self.drivable_extra.is_empty()
+    }
+
+    /// The lane best matching a pose: inside its polygon (or nearest), heading aligned.
+    pub fn match_lane(&self, p: Vec2, yaw: f64) -> Option<usize> {
+        self.lanes
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| {
+                let pr = l.centerline.project(p);
+                let dyaw = wrap_angle(l.centerline.heading_at(pr.s) - yaw).abs();
+                let inside = pr.d.abs() <= l.width / 2.0 + 0.5;
+                (inside && dyaw < 1.0).then_some((i, pr.d.abs() + 2.0 * dyaw))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+}
+
+/// The ego's physical state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EgoState {
+    /// Centre of the footprint [m] (the planner converts to its own reference point).
+    pub x: f64,
+    pub y: f64,
+    /// Heading [rad].
+    pub yaw: f64,
+    /// Speed [m/s].
+    pub v: f64,
+    /// Front-wheel steering angle [rad].
+    pub steer: f64,
+}
+
+impl EgoState {
+    pub fn pos(&self) -> Vec2 {
+        Vec2::new(self.x, self.y)
+    }
+    pub fn heading(&self) -> Vec2 {
+        heading(self.yaw)
+    }
+}
+
+/// A circular goal region.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal {
+    pub pos: Vec2,
+    pub radius: f64,
+}
+
+/// The ego vehicle with its task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ego {
+    pub state: EgoState,
+    pub length: f64,
+    pub width: f64,
+    pub wheelbase: f64,
+    /// Desired cruise speed [m/s].
+    pub desired_speed: f64,
+    /// Route as lane indices, in order (empty when the scenario has no map).
+    pub route: Vec<usize>,
+    /// Reference path along the route (or straight ahead without a map).
+    pub reference: Polyline,
+    pub goal: Option<Goal>,
+}
+
+/// A complete, validated scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    /// Time step of simulation and planning [s].
+    pub dt: f64,
+    /// Duration of the scenario [s].
+    pub duration: f64,
+    pub map: Map,
+    pub agents: Vec<Agent>,
+    pub ego: Ego,
+}
