@@ -6,7 +6,10 @@
 //! same- or opposite-direction by the sign of its direction against the ego reference path's
 //! direction at the reference point nearest to the segment, which keeps the split right at
 //! intersections where lanes cross and turn. `dist` is the lateral distance to the centerline
-//! (zero term beyond a lane's ends, where its successors take over).
+//! (zero term beyond a lane's ends, where its successors take over). Segments of other lanes
+//! that run along the ego's own reference path (within a quarter lane width, heading within
+//! about 18 degrees), where lanes merge into or split from the route, belong to the ego's lane
+//! and carry no term either.
 
 use crate::config::RpfParams;
 use crate::geometry::{Polygon, Polyline, Vec2};
@@ -15,14 +18,24 @@ use crate::scene::Map;
 use super::grid::Grid;
 use super::tube::{Foot, Scratch, Tube};
 
+/// How a lane segment relates to the ego's direction of travel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    Same,
+    Opposite,
+    /// The segment runs along the ego's own reference path (a lane merging into or splitting
+    /// from the route): part of the ego's lane, no term.
+    Ego,
+}
+
 /// The lane term of one lane.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LaneTerm {
     /// Index of the lane in the map.
     pub lane: usize,
     pub tube: Tube,
-    /// Per segment: true when same-direction as the ego.
-    pub same: Vec<bool>,
+    /// Per segment: its direction class.
+    pub direction: Vec<Direction>,
 }
 
 /// The road field.
@@ -43,29 +56,48 @@ impl RpfField {
             .filter(|(i, _)| !route.contains(i))
             .map(|(i, lane)| {
                 let pts = lane.centerline.points();
-                let same: Vec<bool> = pts
+                let direction: Vec<Direction> = pts
                     .windows(2)
                     .map(|w| {
                         let mid = (w[0] + w[1]) / 2.0;
-                        let tref = reference.tangent_at(reference.project(mid).s);
-                        (w[1] - w[0]).dot(&tref) >= 0.0
+                        let pr = reference.project(mid);
+                        let cos = (w[1] - w[0]).normalize().dot(&reference.tangent_at(pr.s));
+                        if pr.d.abs() < lane.width / 4.0 && cos > 0.95 {
+                            Direction::Ego
+                        } else if cos >= 0.0 {
+                            Direction::Same
+                        } else {
+                            Direction::Opposite
+                        }
                     })
                     .collect();
-                let sigma = |k: usize| if same[k] { p.sigma_same } else { p.sigma_opp };
+                let sigma = |k: usize| match direction[k] {
+                    Direction::Same => p.sigma_same,
+                    Direction::Opposite => p.sigma_opp,
+                    Direction::Ego => 0.0,
+                };
                 let r = |k: usize| p.cutoff_sigmas * sigma(k);
                 let rv = |k: usize| p.cutoff_sigmas * sigma(k).max(sigma(k - 1));
-                LaneTerm { lane: i, tube: Tube::new(pts, r, rv), same }
+                LaneTerm { lane: i, tube: Tube::new(pts, r, rv), direction }
             })
             .collect();
         RpfField { lanes, drivable: map.drivable_polygons().cloned().collect(), p: p.clone() }
     }
 
-    fn lane_value(&self, term: &LaneTerm, f: &Foot) -> f64 {
-        let (lambda, sigma) = if term.same[f.seg] { (self.p.lambda_same, self.p.sigma_same) } else { (self.p.lambda_opp, self.p.sigma_opp) };
-        if f.d2 > (self.p.cutoff_sigmas * sigma).powi(2) {
-            return 0.0;
+    /// Height and spread of a segment's term (`None` for the ego's own lane).
+    fn shape(&self, d: Direction) -> Option<(f64, f64)> {
+        match d {
+            Direction::Same => Some((self.p.lambda_same, self.p.sigma_same)),
+            Direction::Opposite => Some((self.p.lambda_opp, self.p.sigma_opp)),
+            Direction::Ego => None,
         }
-        lambda * (-f.d2 / (2.0 * sigma * sigma)).exp()
+    }
+
+    fn lane_value(&self, term: &LaneTerm, f: &Foot) -> f64 {
+        match self.shape(term.direction[f.seg]) {
+            Some((lambda, sigma)) if f.d2 <= (self.p.cutoff_sigmas * sigma).powi(2) => lambda * (-f.d2 / (2.0 * sigma * sigma)).exp(),
+            _ => 0.0,
+        }
     }
 
     /// The off-road indicator term at `p`.
@@ -88,8 +120,7 @@ impl RpfField {
         for term in &self.lanes {
             if let Some(f) = term.tube.nearest(p) {
                 let val = self.lane_value(term, &f);
-                if val > 0.0 {
-                    let sigma = if term.same[f.seg] { self.p.sigma_same } else { self.p.sigma_opp };
+                if let (true, Some((_, sigma))) = (val > 0.0, self.shape(term.direction[f.seg])) {
                     let (_, grad_d2) = term.tube.segs[f.seg].foot_gradients(p, &f);
                     v += val;
                     g += grad_d2 * (-val / (2.0 * sigma * sigma));
@@ -109,9 +140,14 @@ impl RpfField {
                 let y = grid.y0 + (j as f64 + 0.5) * grid.resolution;
                 poly.crossings(y, &mut xs);
                 xs.sort_by(f64::total_cmp);
+                // Same rule as `Polygon::contains`: inside when c0 <= x < c1 for a crossing pair.
                 for pair in xs.chunks_exact(2) {
-                    for i in grid.cols_between(pair[0], pair[1]) {
-                        inside[j * grid.nx + i] = true;
+                    let cols = grid.cols_between(pair[0] - grid.resolution, pair[1] + grid.resolution);
+                    for i in cols {
+                        let x = grid.center(i, j).x;
+                        if pair[0] <= x && x < pair[1] {
+                            inside[j * grid.nx + i] = true;
+                        }
                     }
                 }
             }

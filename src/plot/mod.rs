@@ -1,1 +1,219 @@
+//! SVG pictures with plotters (no system fonts needed): shared pieces for the map view,
+//! heatmaps with a colour bar, agents and predicted modes. Axes always have equal scales.
+
 pub mod field;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use crate::field::Grid;
+use crate::geometry::{box_corners, Aabb, Vec2};
+use crate::predict::Prediction;
+use crate::scene::{Agent, AgentClass, Ego, Map};
+
+/// The chart type every map view draws on.
+pub type MapChart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Turns a plotters error into an anyhow error.
+pub fn pe<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("drawing failed: {e:?}")
+}
+
+/// Pixel size of a map view of `extent` whose longer side is `long_px`, with equal axis scales.
+pub fn view_size(extent: &Aabb, long_px: f64) -> (u32, u32) {
+    let (w, h) = (extent.max.x - extent.min.x, extent.max.y - extent.min.y);
+    let scale = long_px / w.max(h);
+    ((w * scale).round() as u32, (h * scale).round() as u32)
+}
+
+/// A perceptually ordered colour map (dark blue - purple - orange - yellow), t in [0, 1].
+pub fn colormap(t: f64) -> RGBColor {
+    const STOPS: [(f64, [f64; 3]); 6] = [
+        (0.0, [13.0, 8.0, 135.0]),
+        (0.2, [84.0, 2.0, 163.0]),
+        (0.4, [156.0, 23.0, 158.0]),
+        (0.6, [205.0, 74.0, 104.0]),
+        (0.8, [244.0, 136.0, 73.0]),
+        (1.0, [240.0, 249.0, 33.0]),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let k = STOPS.iter().position(|s| s.0 >= t).unwrap_or(5).max(1);
+    let ((t0, c0), (t1, c1)) = (STOPS[k - 1], STOPS[k]);
+    let w = (t - t0) / (t1 - t0);
+    let c = |i: usize| (c0[i] + (c1[i] - c0[i]) * w).round() as u8;
+    RGBColor(c(0), c(1), c(2))
+}
+
+/// Maps a value to [0, 1] for colouring: square-root scale up to `vmax`, so that both the
+/// ridges and their tails show.
+pub fn color_scale(v: f64, vmax: f64) -> f64 {
+    if vmax <= 0.0 {
+        0.0
+    } else {
+        (v / vmax).clamp(0.0, 1.0).sqrt()
+    }
+}
+
+/// Draws a grid layer as rectangles, merging runs of equal colour along rows (64 levels).
+pub fn draw_heatmap(chart: &mut MapChart<'_, '_>, grid: &Grid, values: &[f64], vmax: f64) -> anyhow::Result<()> {
+    let level = |v: f64| (color_scale(v, vmax) * 63.0).round() as u32;
+    let mut rects = Vec::new();
+    for j in 0..grid.ny {
+        let row = &values[j * grid.nx..(j + 1) * grid.nx];
+        let mut start = 0;
+        while start < grid.nx {
+            let l = level(row[start]);
+            let mut end = start + 1;
+            while end < grid.nx && level(row[end]) == l {
+                end += 1;
+            }
+            let x0 = grid.x0 + start as f64 * grid.resolution;
+            let x1 = grid.x0 + end as f64 * grid.resolution;
+            let y0 = grid.y0 + j as f64 * grid.resolution;
+            rects.push(Rectangle::new([(x0, y0), (x1, y0 + grid.resolution)], colormap(l as f64 / 63.0).filled()));
+            start = end;
+        }
+    }
+    chart.draw_series(rects).map_err(pe)?;
+    Ok(())
+}
+
+/// A vertical colour bar for values 0..vmax on the square-root scale of [`color_scale`].
+pub fn draw_colorbar(area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, vmax: f64, label: &str) -> anyhow::Result<()> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(20)
+        .margin_bottom(45)
+        .margin_right(10)
+        .y_label_area_size(50)
+        .caption(label, ("sans-serif", 14))
+        .build_cartesian_2d(0.0..1.0, 0.0..vmax.max(1e-9))
+        .map_err(pe)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_labels(8)
+        .y_label_style(("sans-serif", 12))
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .draw()
+        .map_err(pe)?;
+    let n = 128;
+    chart
+        .draw_series((0..n).map(|k| {
+            let (a, b) = (vmax * (k as f64 / n as f64).powi(2), vmax * ((k + 1) as f64 / n as f64).powi(2));
+            Rectangle::new([(0.0, a), (1.0, b)], colormap((k as f64 + 0.5) / n as f64).filled())
+        }))
+        .map_err(pe)?;
+    Ok(())
+}
+
+/// Which cell centres of `grid` are on the drivable area (all of them without a map).
+pub fn drivable_mask(map: &Map, grid: &Grid) -> Vec<bool> {
+    if map.is_empty() {
+        return vec![true; grid.len()];
+    }
+    (0..grid.len()).map(|c| map.is_drivable(grid.center(c % grid.nx, c / grid.nx))).collect()
+}
+
+/// The colour-scale top: the largest value on the drivable area, so that the constant off-road
+/// penalty saturates instead of washing out the agents' fields.
+pub fn on_road_max(values: &[f64], inside: &[bool]) -> f64 {
+    values.iter().zip(inside).filter(|(_, &i)| i).map(|(v, _)| *v).fold(0.0, f64::max)
+}
+
+/// Outlines the drivable area (the boundary of the union of its polygons, traced on `grid`
+/// from `inside`, see [`drivable_mask`]) and draws lane centerlines.
+pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, grid: &Grid, inside: &[bool]) -> anyhow::Result<()> {
+    for lane in &map.lanes {
+        let pts: Vec<(f64, f64)> = lane.centerline.points().iter().map(|p| (p.x, p.y)).collect();
+        chart.draw_series(std::iter::once(PathElement::new(pts, WHITE.mix(0.45).stroke_width(1)))).map_err(pe)?;
+        // A small chevron at the end shows the driving direction.
+        let c = &lane.centerline;
+        let (tip, t) = (c.point_at(c.length() - 0.5), c.tangent_at(c.length()));
+        let n = crate::geometry::left_normal(t);
+        let (a, b) = (tip - t * 1.2 + n * 0.7, tip - t * 1.2 - n * 0.7);
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![(a.x, a.y), (tip.x, tip.y), (b.x, b.y)], WHITE.mix(0.6).stroke_width(1))))
+            .map_err(pe)?;
+    }
+    for cw in &map.crosswalks {
+        let mut pts: Vec<(f64, f64)> = cw.points.iter().map(|p| (p.x, p.y)).collect();
+        pts.push(pts[0]);
+        chart.draw_series(std::iter::once(PathElement::new(pts, WHITE.mix(0.8).stroke_width(1)))).map_err(pe)?;
+    }
+    if map.is_empty() {
+        return Ok(());
+    }
+    // Drivable-area edge: cell sides between an inside and an outside cell centre.
+    let r = grid.resolution;
+    let mut edges = Vec::new();
+    for j in 0..grid.ny {
+        for i in 0..grid.nx {
+            let here = inside[j * grid.nx + i];
+            let x = grid.x0 + (i as f64 + 1.0) * r;
+            let y = grid.y0 + (j as f64 + 1.0) * r;
+            if i + 1 < grid.nx && inside[j * grid.nx + i + 1] != here {
+                edges.push(vec![(x, y - r), (x, y)]);
+            }
+            if j + 1 < grid.ny && inside[(j + 1) * grid.nx + i] != here {
+                edges.push(vec![(x - r, y), (x, y)]);
+            }
+        }
+    }
+    chart.draw_series(edges.into_iter().map(|e| PathElement::new(e, RGBColor(0, 230, 255).stroke_width(2)))).map_err(pe)?;
+    Ok(())
+}
+
+/// Colour of an agent class in pictures.
+pub fn class_color(c: AgentClass) -> RGBColor {
+    match c {
+        AgentClass::Car => RGBColor(255, 255, 255),
+        AgentClass::Truck | AgentClass::Bus => RGBColor(180, 220, 255),
+        AgentClass::Motorcycle => RGBColor(255, 200, 120),
+        AgentClass::Bicycle => RGBColor(150, 255, 150),
+        AgentClass::Pedestrian => RGBColor(120, 255, 120),
+    }
+}
+
+fn closed(corners: &[Vec2]) -> Vec<(f64, f64)> {
+    let mut v: Vec<(f64, f64)> = corners.iter().map(|p| (p.x, p.y)).collect();
+    v.push(v[0]);
+    v
+}
+
+/// Draws predicted modes (line opacity by probability) and the agents' footprints at time `t`.
+pub fn draw_agents(chart: &mut MapChart<'_, '_>, agents: &[Agent], predictions: &[Prediction], t: f64) -> anyhow::Result<()> {
+    for pr in predictions {
+        let color = class_color(agents[pr.agent].class);
+        for m in &pr.modes {
+            let pts: Vec<(f64, f64)> = m.points.iter().map(|p| (p.pos.x, p.pos.y)).collect();
+            let alpha = 0.3 + 0.7 * m.probability;
+            chart.draw_series(std::iter::once(PathElement::new(pts, color.mix(alpha).stroke_width(1)))).map_err(pe)?;
+        }
+    }
+    for a in agents {
+        let Some(s) = a.track.state_at(t) else { continue };
+        let color = class_color(a.class);
+        let fp = a.footprint(&s);
+        chart.draw_series(std::iter::once(Polygon::new(closed(&fp), color.mix(0.35).filled()))).map_err(pe)?;
+        chart.draw_series(std::iter::once(PathElement::new(closed(&fp), color.stroke_width(2)))).map_err(pe)?;
+        let label = (s.pos.x + a.length.max(a.width) / 2.0 + 0.3, s.pos.y + a.width.max(1.0));
+        chart.draw_series(std::iter::once(Text::new(a.id.clone(), label, ("sans-serif", 12).into_font().color(&WHITE)))).map_err(pe)?;
+    }
+    Ok(())
+}
+
+/// Draws the ego footprint and its reference path.
+pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
+    let pts: Vec<(f64, f64)> = ego.reference.points().iter().map(|p| (p.x, p.y)).collect();
+    let green = RGBColor(0, 255, 140);
+    chart.draw_series(std::iter::once(PathElement::new(pts, green.mix(0.7).stroke_width(2)))).map_err(pe)?;
+    let s = &ego.state;
+    let fp = box_corners(s.pos(), s.yaw, ego.length, ego.width);
+    chart.draw_series(std::iter::once(Polygon::new(closed(&fp), green.mix(0.5).filled()))).map_err(pe)?;
+    chart.draw_series(std::iter::once(PathElement::new(closed(&fp), green.stroke_width(2)))).map_err(pe)?;
+    chart
+        .draw_series(std::iter::once(Text::new("ego".to_string(), (s.x + ego.length / 2.0 + 0.3, s.y + 1.5), ("sans-serif", 12).into_font().color(&green))))
+        .map_err(pe)?;
+    Ok(())
+}

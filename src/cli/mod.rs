@@ -1,0 +1,52 @@
+//! Command-line definitions (clap derive) and dispatch.
+
+mod field;
+
+use std::path::{Path, PathBuf};
+
+use clap::{Parser, Subcommand};
+
+use planner::{Config, InputError};
+
+#[derive(Debug, Parser)]
+#[command(name = "planner", version, about = "MC-Risk: multi-component risk fields for risk identification and motion planning")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
+    Field(field::FieldArgs),
+    /// Print the default configuration (every parameter with unit, default and source).
+    Config,
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Field(a) => field::run(&a),
+        Command::Config => {
+            print!("{}", planner::config::DEFAULT_TOML);
+            Ok(())
+        }
+    }
+}
+
+/// Loads `--config` if given, else the defaults.
+pub fn load_config(path: Option<&Path>) -> Result<Config, InputError> {
+    match path {
+        Some(p) => Config::load(p),
+        None => Ok(Config::default()),
+    }
+}
+
+/// Creates the output directory.
+pub fn ensure_dir(dir: &PathBuf) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", dir.display()))
+}
+
+/// Writes a file, naming it in the error.
+pub fn write(path: &Path, contents: &str) -> anyhow::Result<()> {
+    std::fs::write(path, contents).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
+}

@@ -1,0 +1,58 @@
+//! Helpers shared by the integration tests.
+
+use std::path::{Path, PathBuf};
+
+use planner::geometry::{v2, Vec2};
+
+/// The project root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every file with extension `ext` in `dir` (relative to the root), sorted.
+pub fn files(dir: &str, ext: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join(dir))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == ext))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Loads a shipped scenario by name.
+pub fn scenario(name: &str) -> planner::scene::Scenario {
+    planner::io::scenario::load(&root().join("scenarios").join(format!("{name}.toml"))).unwrap()
+}
+
+/// A small deterministic random generator (SplitMix64) for property tests.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [a, b).
+    pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn point(&mut self, min: Vec2, max: Vec2) -> Vec2 {
+        v2(self.uniform(min.x, max.x), self.uniform(min.y, max.y))
+    }
+}
+
+/// Central finite-difference gradient of `f` at `p`.
+pub fn fd_grad(f: impl Fn(Vec2) -> f64, p: Vec2, h: f64) -> Vec2 {
+    v2((f(p + v2(h, 0.0)) - f(p - v2(h, 0.0))) / (2.0 * h), (f(p + v2(0.0, h)) - f(p - v2(0.0, h))) / (2.0 * h))
+}
+
+pub fn path_str(p: &Path) -> String {
+    p.display().to_string()
+}

@@ -1,0 +1,362 @@
+//! The field components: hand-computed values, properties over random inputs, analytic
+//! gradients against finite differences, and grid rasterisation against point evaluation.
+
+use planner::config::{Config, MafParams, RpfParams, VrfParams};
+use planner::field::maf::{virtual_mass, ModeField};
+use planner::field::{Component, EgoRoute, Field, Grid, Layers, RpfField, Scratch, VrfField};
+use planner::geometry::{v2, Polyline, Vec2};
+use planner::predict::{predict_all, Mode, ModePoint};
+use planner::scene::{AgentClass, AgentState};
+
+use crate::common::{fd_grad, scenario, Rng};
+
+/// A mode along `pts` (resampled to 61 points) with speeds `v(t)`.
+fn mode_along(pts: &[Vec2], v: impl Fn(f64) -> f64) -> Mode {
+    let line = Polyline::new(pts.iter().copied()).unwrap();
+    let n = 60;
+    let points = (0..=n)
+        .map(|k| {
+            let t = k as f64 * 0.1;
+            ModePoint { t, pos: line.point_at(line.length() * k as f64 / n as f64), v: v(t) }
+        })
+        .collect();
+    Mode { probability: 1.0, points }
+}
+
+fn straight_mode(v: f64) -> Mode {
+    let len = (v * 6.0).max(1.0);
+    mode_along(&[v2(0.0, 0.0), v2(len, 0.0)], |_| v)
+}
+
+fn curved_mode(rng: &mut Rng) -> Mode {
+    let (r, sweep, v0, dv) = (rng.uniform(8.0, 60.0), rng.uniform(-2.0, 2.0), rng.uniform(2.0, 20.0), rng.uniform(-1.5, 1.5));
+    let pts: Vec<Vec2> = (0..=40).map(|k| {
+        let a = sweep * k as f64 / 40.0;
+        v2(r * a.sin(), r * (1.0 - a.cos()) * sweep.signum())
+    }).collect();
+    mode_along(&pts, move |t| (v0 + dv * t).max(0.0))
+}
+
+#[test]
+fn maf_ridge_value_by_hand() {
+    // Straight mode, 12 m/s for 6 s: s_pt = 72 m, kappa = 0.
+    // At s = 30, d = 1.5: sigma = 0.04*30 + 0.05*12 + 0.5 = 2.3; a = 1e-4 * 42^2.
+    let p = MafParams::default();
+    let f = ModeField::new(&straight_mode(12.0), 1500.0, 1.0, &p).unwrap();
+    let m = virtual_mass(&p, 1500.0, 1.0, 12.0);
+    let expect = m * 1e-4 * 42.0f64.powi(2) * (-(1.5f64 * 1.5) / (2.0 * 2.3 * 2.3)).exp();
+    assert!((f.value(v2(30.0, 1.5)) - expect).abs() < 1e-9 * expect);
+    // A truck (T = 1.5, 8000 kg) scales the same point by its virtual mass.
+    let t = ModeField::new(&straight_mode(12.0), 8000.0, 1.5, &p).unwrap();
+    assert!((t.value(v2(30.0, 1.5)) / f.value(v2(30.0, 1.5)) - 8000.0 * 1.5 / 1500.0).abs() < 1e-9);
+}
+
+#[test]
+fn maf_sigma_is_clamped() {
+    let p = MafParams { sigma_max: 1.0, ..MafParams::default() };
+    let f = ModeField::new(&straight_mode(12.0), 1500.0, 1.0, &p).unwrap();
+    // sigma(50) would be 3.1 m, clamped to 1: one metre aside is exp(-1/2) of the ridge.
+    let ratio = f.value(v2(50.0, 1.0)) / f.value(v2(50.0, 0.0));
+    assert!((ratio - (-0.5f64).exp()).abs() < 1e-12);
+}
+
+#[test]
+fn maf_properties_over_random_modes() {
+    let mut rng = Rng::new(7);
+    let p = MafParams::default();
+    for _ in 0..40 {
+        let mode = curved_mode(&mut rng);
+        let Some(f) = ModeField::new(&mode, 1500.0, 1.0, &p) else { continue };
+        let b = f.tube.aabb().expanded(5.0);
+        for _ in 0..200 {
+            let q = rng.point(b.min, b.max);
+            let v = f.value(q);
+            assert!(v.is_finite() && v >= 0.0);
+        }
+        // Zero beyond the end along the last direction, and behind the start.
+        let last = mode.points.last().unwrap().pos;
+        let prev = mode.points[mode.points.len() - 2].pos;
+        let dir = (last - prev).normalize();
+        assert_eq!(f.value(last + dir * 0.3), 0.0);
+        let first_dir = (mode.points[1].pos - mode.points[0].pos).normalize();
+        assert_eq!(f.value(mode.points[0].pos - first_dir * 0.3), 0.0);
+    }
+}
+
+#[test]
+fn maf_symmetric_in_d_on_a_straight_path() {
+    let f = ModeField::new(&straight_mode(10.0), 1500.0, 1.0, &MafParams::default()).unwrap();
+    let mut rng = Rng::new(3);
+    for _ in 0..500 {
+        let (s, d) = (rng.uniform(0.0, 60.0), rng.uniform(0.0, 12.0));
+        assert_eq!(f.value(v2(s, d)), f.value(v2(s, -d)));
+    }
+}
+
+#[test]
+fn maf_wider_with_speed_when_k_v_positive() {
+    // Same path geometry, different predicted speeds: the faster mode is relatively wider.
+    let p = MafParams::default();
+    let path = [v2(0.0, 0.0), v2(60.0, 0.0)];
+    let slow = ModeField::new(&mode_along(&path, |_| 5.0), 1500.0, 1.0, &p).unwrap();
+    let fast = ModeField::new(&mode_along(&path, |_| 25.0), 1500.0, 1.0, &p).unwrap();
+    for s in [5.0, 20.0, 40.0] {
+        let rel = |f: &ModeField| f.value(v2(s, 2.0)) / f.value(v2(s, 0.0));
+        assert!(rel(&fast) > rel(&slow), "at s = {s}");
+        assert!(fast.sigma(s, 25.0) > slow.sigma(s, 5.0));
+    }
+    // With k_v = 0 the relative widths are equal.
+    let p0 = MafParams { k_v: 0.0, ..p };
+    let a = ModeField::new(&mode_along(&path, |_| 5.0), 1500.0, 1.0, &p0).unwrap();
+    let b = ModeField::new(&mode_along(&path, |_| 25.0), 1500.0, 1.0, &p0).unwrap();
+    let rel = |f: &ModeField| f.value(v2(20.0, 2.0)) / f.value(v2(20.0, 0.0));
+    assert!((rel(&a) - rel(&b)).abs() < 1e-12);
+}
+
+#[test]
+fn maf_curvature_widens() {
+    let p = MafParams::default();
+    let mut rng = Rng::new(11);
+    let curved = ModeField::new(&curved_mode(&mut rng), 1500.0, 1.0, &p).unwrap();
+    assert!(curved.kappa_bar > 0.0);
+    let s = 10.0;
+    let straight = ModeField::new(&straight_mode(10.0), 1500.0, 1.0, &p).unwrap();
+    assert!(curved.sigma(s, 0.0) > straight.sigma(s, 0.0));
+}
+
+#[test]
+fn maf_gradient_matches_finite_differences() {
+    let mut rng = Rng::new(5);
+    let p = MafParams::default();
+    let mut checked = 0;
+    for _ in 0..30 {
+        let f = ModeField::new(&curved_mode(&mut rng), 1500.0, 1.0, &p).unwrap();
+        let b = f.tube.aabb();
+        for _ in 0..100 {
+            let q = rng.point(b.min, b.max);
+            let (v, g) = f.value_grad(q);
+            if v < 1e-3 {
+                continue;
+            }
+            let h = 1e-5;
+            // Skip points where a finite-difference stencil crosses a truncation or foot switch.
+            let near = [v2(h, 0.0), v2(-h, 0.0), v2(0.0, h), v2(0.0, -h)].iter().all(|o| {
+                let a = f.tube.nearest(q).map(|x| x.seg);
+                f.tube.nearest(q + o).map(|x| x.seg) == a && f.value(q + o) > 0.0
+            });
+            if !near {
+                continue;
+            }
+            let fd = fd_grad(|x| f.value(x), q, h);
+            assert!((g - fd).norm() <= 1e-4 * (1.0 + fd.norm()), "at {q:?}: analytic {g:?} vs fd {fd:?}");
+            assert!((v - f.value(q)).abs() < 1e-12);
+            checked += 1;
+        }
+    }
+    assert!(checked > 500, "only {checked} points checked");
+}
+
+fn walker(v: Vec2, yaw: f64) -> AgentState {
+    AgentState { t: 0.0, pos: v2(2.0, -1.0), yaw, v: v.norm(), vel: v, acc: 0.0 }
+}
+
+#[test]
+fn vrf_properties_and_gradient() {
+    let mut rng = Rng::new(9);
+    let p = VrfParams::default();
+    for _ in 0..50 {
+        let yaw = rng.uniform(-3.1, 3.1);
+        let vel = v2(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
+        let f = VrfField::new(&walker(vel, yaw), AgentClass::Pedestrian, &p);
+        for _ in 0..50 {
+            let q = rng.point(v2(-20.0, -20.0), v2(20.0, 20.0));
+            let (v, g) = f.value_grad(q);
+            assert!(v.is_finite() && v > 0.0 && v <= p.h);
+            let fd = fd_grad(|x| f.value(x), q, 1e-6);
+            assert!((g - fd).norm() <= 1e-5 * (1.0 + fd.norm()), "{g:?} vs {fd:?}");
+        }
+    }
+}
+
+#[test]
+fn vrf_peak_shifted_forward_for_a_walking_pedestrian() {
+    let p = VrfParams::default();
+    let f = VrfField::new(&walker(v2(1.5, 0.0), 0.0), AgentClass::Pedestrian, &p);
+    // Search the peak along the heading: it sits lambda_f * |v| = 0.75 m ahead.
+    let best = (0..=400).map(|k| -2.0 + k as f64 * 0.01).max_by(|a, b| f.value(v2(2.0 + a, -1.0)).total_cmp(&f.value(v2(2.0 + b, -1.0)))).unwrap();
+    assert!((best - 0.75).abs() < 0.011, "peak at {best}");
+    // Standing: near-isotropic (gamma_v / delta_v = 1.25) and centred on the pedestrian.
+    let s = VrfField::new(&walker(Vec2::zeros(), 0.0), AgentClass::Pedestrian, &p);
+    assert_eq!(s.centre, v2(2.0, -1.0));
+    assert!((s.length / s.width - 1.25).abs() < 1e-12);
+}
+
+#[test]
+fn rpf_hand_values_on_a_two_way_road() {
+    let sc = scenario("pedestrian_crosswalk");
+    let rpf = RpfField::new(&sc.map, &sc.ego.route, &sc.ego.reference, &RpfParams::default());
+    // On the ego lane (y = -1.75): the opposite lane's ridge 3.5 m away, 75 exp(-3.5^2 / (2 * 0.81)).
+    let expect = 75.0 * (-(3.5f64 * 3.5) / (2.0 * 0.81)).exp();
+    assert!((rpf.value(v2(10.0, -1.75)) - expect).abs() < 1e-9);
+    // On the opposite centerline: the full opposite-lane height.
+    assert!((rpf.value(v2(10.0, 1.75)) - (75.0 + 0.0)).abs() < 1e-9);
+    // 0.5 m off it.
+    assert!((rpf.value(v2(10.0, 1.25)) - 75.0 * (-0.25f64 / 1.62).exp()).abs() < 1e-6);
+    // Off the road: lambda_off.
+    assert_eq!(rpf.value(v2(10.0, 30.0)), 150.0);
+}
+
+#[test]
+fn rpf_same_and_opposite_lanes_on_a_multi_lane_road() {
+    let sc = scenario("multi_lane");
+    let rpf = RpfField::new(&sc.map, &sc.ego.route, &sc.ego.reference, &RpfParams::default());
+    // Centre of the same-direction lane next to the ego: 30 plus tails of the others.
+    let same = rpf.value(v2(20.0, -1.75));
+    let opp = rpf.value(v2(20.0, 1.75));
+    assert!((same - 30.0).abs() < 0.1, "{same}");
+    assert!((opp - 75.0).abs() < 0.1, "{opp}");
+    // The ego's own lane carries no ridge.
+    assert!(rpf.value(v2(20.0, -5.25)) < 0.01);
+}
+
+#[test]
+fn rpf_at_an_intersection_splits_lanes_by_direction() {
+    let sc = scenario("intersection_left_turn");
+    let rpf = RpfField::new(&sc.map, &sc.ego.route, &sc.ego.reference, &RpfParams::default());
+    let dir_of = |id: &str| {
+        let i = sc.map.lane_index(id).unwrap();
+        rpf.lanes.iter().find(|t| t.lane == i).map(|t| t.direction.clone())
+    };
+    use planner::field::rpf::Direction::*;
+    // Route lanes have no term at all.
+    for id in ["S_in", "S_left", "W_out"] {
+        assert!(dir_of(id).is_none(), "{id} is on the route");
+    }
+    // The southbound approach opposes the northbound ego; the eastbound west approach opposes the
+    // ego's westbound exit; the northbound north arm is same-direction.
+    assert!(dir_of("N_in").unwrap().iter().all(|d| *d == Opposite));
+    assert!(dir_of("W_in").unwrap().iter().all(|d| *d == Opposite));
+    assert!(dir_of("N_out").unwrap().iter().all(|d| *d == Same));
+    // The north-to-west right turn ends on the ego's exit lane: that end is the ego's lane.
+    assert_eq!(dir_of("N_right").unwrap().last(), Some(&Ego));
+}
+
+#[test]
+fn rpf_gradient_matches_finite_differences() {
+    let sc = scenario("intersection_left_turn");
+    let rpf = RpfField::new(&sc.map, &sc.ego.route, &sc.ego.reference, &RpfParams::default());
+    let mut rng = Rng::new(2);
+    let mut checked = 0;
+    for _ in 0..4000 {
+        let q = rng.point(v2(-30.0, -30.0), v2(30.0, 30.0));
+        let h = 1e-6;
+        let (v, g) = rpf.value_grad(q);
+        let fd = fd_grad(|x| rpf.value(x), q, h);
+        // Skip stencils across the off-road step or a lane term's start, end or truncation.
+        let stencil_smooth = (rpf.value(q + v2(h, 0.0)) + rpf.value(q - v2(h, 0.0)) - 2.0 * v).abs() < 1e-3
+            && (rpf.value(q + v2(0.0, h)) + rpf.value(q - v2(0.0, h)) - 2.0 * v).abs() < 1e-3;
+        if !stencil_smooth {
+            continue;
+        }
+        assert!((g - fd).norm() <= 1e-3 * (1.0 + fd.norm()), "at {q:?}: {g:?} vs {fd:?}");
+        checked += 1;
+    }
+    assert!(checked > 3000);
+}
+
+/// The full field of a shipped scenario.
+fn scene_field(name: &str, cfg: &Config) -> (planner::scene::Scenario, Field) {
+    let sc = scenario(name);
+    let preds = predict_all(&sc.map, &sc.agents, 0.0, &cfg.prediction, None);
+    let f = Field::build(&sc.map, &sc.agents, &preds, Some(EgoRoute { route: &sc.ego.route, reference: &sc.ego.reference }), cfg);
+    (sc, f)
+}
+
+#[test]
+fn scene_grid_equals_point_evaluation() {
+    let cfg = Config::default();
+    for name in ["intersection_left_turn", "pedestrian_crosswalk", "cut_in", "right_turn", "multi_lane"] {
+        let (sc, f) = scene_field(name, &cfg);
+        let grid = Grid::centred(sc.ego.state.pos(), 60.0, 60.0, 0.5);
+        let mut layers = Layers::new(grid);
+        f.rasterize(&mut layers, &mut Scratch::default());
+        for j in 0..grid.ny {
+            for i in 0..grid.nx {
+                let c = j * grid.nx + i;
+                let point = f.value(grid.center(i, j));
+                assert!((layers.total[c] - point).abs() <= 1e-9 * (1.0 + point), "{name} cell {i},{j}: grid {} vs point {point}", layers.total[c]);
+                assert!((layers.total[c] - layers.maf[c] - layers.vrf[c] - layers.rpf[c]).abs() < 1e-9);
+            }
+        }
+    }
+}
+
+#[test]
+fn scene_gradient_matches_finite_differences() {
+    let (sc, f) = scene_field("pedestrian_crosswalk", &Config::default());
+    let mut rng = Rng::new(4);
+    let mut checked = 0;
+    let c = sc.ego.state.pos();
+    for _ in 0..3000 {
+        let q = rng.point(c + v2(-10.0, -4.0), c + v2(60.0, 4.0));
+        let h = 1e-6;
+        let v = f.value(q);
+        let smooth = [v2(h, 0.0), v2(0.0, h)].iter().all(|o| (f.value(q + o) + f.value(q - o) - 2.0 * v).abs() < 1e-4 * (1.0 + v));
+        if !smooth {
+            continue;
+        }
+        let (_, g) = f.value_grad(q);
+        let fd = fd_grad(|x| f.value(x), q, h);
+        assert!((g - fd).norm() <= 1e-3 * (1.0 + fd.norm()), "at {q:?}: {g:?} vs {fd:?}");
+        checked += 1;
+    }
+    assert!(checked > 2000, "{checked}");
+}
+
+#[test]
+fn per_agent_components_are_addressable_and_sum_to_the_scene() {
+    let cfg = Config::default();
+    let (sc, f) = scene_field("multi_lane", &cfg);
+    assert_eq!(f.agents.len(), sc.agents.len());
+    let mut rng = Rng::new(8);
+    for _ in 0..200 {
+        let q = rng.point(v2(-20.0, -12.0), v2(80.0, 8.0));
+        let parts: f64 = f.agents.iter().map(|a| a.value(q)).sum::<f64>() + f.road.as_ref().unwrap().value(q);
+        assert!((parts - f.value(q)).abs() < 1e-9 * (1.0 + parts));
+    }
+    let truck = f.agents.iter().position(|a| a.id == "truck").unwrap();
+    let grid = Grid::centred(sc.ego.state.pos(), 100.0, 100.0, 0.5);
+    let own = f.rasterize_agent(truck, &grid, &mut Scratch::default());
+    assert!(own.iter().cloned().fold(0.0, f64::max) > 10.0);
+}
+
+#[test]
+fn ablation_switches() {
+    let full = Config::default();
+    let (sc, f) = scene_field("pedestrian_crosswalk", &full);
+    let ped = sc.agents.iter().position(|a| a.id == "pedestrian").unwrap();
+    assert!(f.agents.iter().find(|a| a.agent == ped).unwrap().is_vrf());
+
+    let mut no_vrf = full.clone();
+    no_vrf.field.ablation.no_vrf = true;
+    let (_, f2) = scene_field("pedestrian_crosswalk", &no_vrf);
+    assert!(!f2.agents.iter().find(|a| a.agent == ped).unwrap().is_vrf(), "VRUs get an MAF");
+
+    let mut no_rpf = full.clone();
+    no_rpf.field.ablation.no_rpf = true;
+    let (_, f3) = scene_field("pedestrian_crosswalk", &no_rpf);
+    assert!(f3.road.is_none());
+    assert_eq!(f3.value(v2(10.0, 30.0)), f.agents.iter().map(|a| a.value(v2(10.0, 30.0))).sum::<f64>());
+
+    let mut no_vel = full.clone();
+    no_vel.field.ablation.no_velocity_width = true;
+    assert_eq!(no_vel.effective_maf().k_v, 0.0);
+    let (_, f4) = scene_field("cut_in", &no_vel);
+    let (_, f5) = scene_field("cut_in", &full);
+    // Narrower cross-sections for the moving cutter.
+    let sigma = |f: &Field| match &f.agents[0].component {
+        Component::Maf(modes) => modes[0].sigma(10.0, 15.0),
+        Component::Vrf(_) => unreachable!(),
+    };
+    assert!((sigma(&f5) - sigma(&f4) - 0.05 * 15.0).abs() < 1e-12);
+}

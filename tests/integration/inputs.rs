@@ -1,0 +1,169 @@
+//! Scenario and config files: every shipped file parses, bad input is rejected with a message
+//! naming the file, line, column and field.
+
+use planner::config::{Config, DEFAULT_TOML};
+use planner::io::scenario;
+
+use crate::common::{files, path_str};
+
+#[test]
+fn every_shipped_scenario_parses() {
+    let all = files("scenarios", "toml");
+    assert!(all.len() >= 5, "expected the five documented scenarios");
+    for f in all {
+        let s = scenario::load(&f).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!s.name.is_empty());
+        assert!(!s.ego.route.is_empty(), "{}: ego has a route", path_str(&f));
+    }
+}
+
+#[test]
+fn every_shipped_config_parses() {
+    for f in files("configs", "toml") {
+        Config::load(&f).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn default_config_file_equals_the_built_in_defaults() {
+    assert_eq!(Config::parse("configs/default.toml", DEFAULT_TOML).unwrap(), Config::default());
+}
+
+const GOOD: &str = r#"name = "t"
+duration = 5.0
+
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [100.0, 0.0]]
+width = 3.5
+
+[[agents]]
+id = "car1"
+class = "car"
+track = [ { t = 0.0, x = 10.0, y = 0.0, yaw = 0.0, v = 5.0 }, { t = 1.0, x = 15.0, y = 0.0 } ]
+
+[ego]
+x = 0.0
+y = 0.0
+yaw = 0.0
+v = 5.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 10.0
+"#;
+
+/// Parses `GOOD` with `from` replaced by `to` and returns the error text.
+fn error_of(from: &str, to: &str) -> String {
+    assert!(GOOD.contains(from), "test bug: `{from}` not in the template");
+    let text = GOOD.replacen(from, to, 1);
+    match scenario::parse("bad.toml", &text) {
+        Ok(_) => panic!("expected an error after replacing `{from}` with `{to}`"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn assert_names(msg: &str, line: usize, field: &str) {
+    assert!(msg.starts_with(&format!("bad.toml:{line}:")), "position missing in: {msg}");
+    assert!(msg.contains(field), "field `{field}` missing in: {msg}");
+    assert!(!msg.contains('\n'), "one line: {msg}");
+}
+
+#[test]
+fn the_template_is_valid() {
+    let s = scenario::parse("good.toml", GOOD).unwrap();
+    assert_eq!(s.agents.len(), 1);
+    // Derived speed at the second keyframe: 5 m in 1 s.
+    assert!((s.agents[0].track.states[1].v - 5.0).abs() < 1e-12);
+}
+
+#[test]
+fn unknown_key_is_rejected() {
+    let m = error_of("width = 3.5", "width = 3.5\ncolour = \"red\"");
+    assert_names(&m, 8, "colour");
+}
+
+#[test]
+fn non_finite_number_is_rejected() {
+    let m = error_of("v = 5.0\nlength", "v = nan\nlength");
+    assert_names(&m, 18, "ego.v");
+    assert!(m.contains("finite"));
+    let m = error_of("x = 10.0", "x = inf");
+    assert_names(&m, 12, "agents[0].track[0].x");
+}
+
+#[test]
+fn degenerate_polyline_is_rejected() {
+    let m = error_of("[[0.0, 0.0], [100.0, 0.0]]", "[[1.0, 1.0], [1.0, 1.0]]");
+    assert_names(&m, 6, "map.lanes[0].centerline");
+    assert!(m.contains("2 distinct points"));
+}
+
+#[test]
+fn duplicate_ids_are_rejected() {
+    let dup = GOOD.replace("[ego]", "[[agents]]\nid = \"car1\"\nclass = \"truck\"\ntrack = [ { t = 0.0, x = 50.0, y = 0.0, yaw = 0.0 } ]\n\n[ego]");
+    let m = scenario::parse("bad.toml", &dup).unwrap_err().to_string();
+    assert_names(&m, 15, "agents[1].id");
+    assert!(m.contains("duplicate"));
+    let m = error_of("[ego]", "[[map.lanes]]\nid = \"a\"\ncenterline = [[0.0, 5.0], [9.0, 5.0]]\nwidth = 3.0\n\n[ego]");
+    assert!(m.contains("duplicate lane id"), "{m}");
+}
+
+#[test]
+fn non_increasing_timestamps_are_rejected() {
+    let m = error_of("{ t = 1.0, x = 15.0", "{ t = 0.0, x = 15.0");
+    assert_names(&m, 12, "agents[0].track[1].t");
+    assert!(m.contains("increasing"));
+}
+
+#[test]
+fn negative_sizes_are_rejected() {
+    let m = error_of("width = 3.5", "width = -3.5");
+    assert_names(&m, 7, "map.lanes[0].width");
+    let m = error_of("length = 4.5", "length = -1.0");
+    assert_names(&m, 19, "ego.length");
+    let m = error_of("class = \"car\"", "class = \"car\"\nlength = -2.0");
+    assert_names(&m, 12, "agents[0].length");
+}
+
+#[test]
+fn wrong_types_and_unknown_classes_are_rejected() {
+    let m = error_of("class = \"car\"", "class = \"tram\"");
+    assert_names(&m, 11, "agents[0].class");
+    let m = error_of("duration = 5.0", "duration = \"long\"");
+    assert_names(&m, 2, "duration");
+}
+
+#[test]
+fn unknown_references_are_rejected() {
+    let m = error_of("width = 3.5", "width = 3.5\nsuccessors = [\"nowhere\"]");
+    assert_names(&m, 8, "map.lanes[0].successors[0]");
+    let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\nroute = [\"zz\"]");
+    assert!(m.contains("ego.route[0]") && m.contains("unknown lane id"), "{m}");
+}
+
+#[test]
+fn unreachable_goal_is_rejected() {
+    let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { x = 50.0, y = 40.0, radius = 2.0 }");
+    assert!(m.contains("ego.goal") && m.contains("not reachable"), "{m}");
+}
+
+#[test]
+fn syntax_errors_name_the_position() {
+    let m = error_of("duration = 5.0", "duration = = 5.0");
+    assert!(m.starts_with("bad.toml:2:"), "{m}");
+}
+
+#[test]
+fn bad_config_values_are_rejected() {
+    let e = Config::parse("c.toml", "[field.maf]\nq = -1.0\n").unwrap_err().to_string();
+    assert!(e.starts_with("c.toml:2:") && e.contains("field.maf.q"), "{e}");
+    let e = Config::parse("c.toml", "[field.vrf.pedestrian]\ngamma_v = 0.5\ndelta_v = 0.8\n").unwrap_err().to_string();
+    assert!(e.contains("gamma_v > delta_v"), "{e}");
+    let e = Config::parse("c.toml", "[grid]\nresolutoin = 1.0\n").unwrap_err().to_string();
+    assert!(e.starts_with("c.toml:2:") && e.contains("resolutoin"), "{e}");
+    // A partial config keeps the other defaults.
+    let c = Config::parse("c.toml", "[field.ablation]\nno_rpf = true\n").unwrap();
+    assert!(c.field.ablation.no_rpf);
+    assert_eq!(c.field.maf, Config::default().field.maf);
+}

@@ -1,0 +1,7 @@
+//! All integration tests, built as one binary to keep link time low.
+
+mod cli;
+mod common;
+mod fields;
+mod inputs;
+mod predict;

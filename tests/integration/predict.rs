@@ -1,0 +1,147 @@
+//! Predictors behind one trait: lane graph, physics, external file, oracle.
+
+use planner::config::{PredictionParams, PredictorKind};
+use planner::geometry::v2;
+use planner::predict::{builtin, predict_all, Context, FilePredictions};
+
+use crate::common::{root, scenario};
+
+fn params(kind: PredictorKind) -> PredictionParams {
+    PredictionParams { motorized: kind, ..PredictionParams::default() }
+}
+
+fn check_modes(modes: &[planner::predict::Mode], steps: usize) {
+    let total: f64 = modes.iter().map(|m| m.probability).sum();
+    assert!((total - 1.0).abs() < 1e-9, "probabilities sum to {total}");
+    for m in modes {
+        assert_eq!(m.points.len(), steps + 1);
+        assert!(m.points.windows(2).all(|w| w[1].t > w[0].t));
+        assert!(m.points.iter().all(|p| p.pos.x.is_finite() && p.pos.y.is_finite() && p.v >= 0.0));
+    }
+}
+
+#[test]
+fn lane_graph_follows_lanes_and_offers_a_lane_change() {
+    let sc = scenario("cut_in");
+    let p = PredictionParams::default();
+    let preds = predict_all(&sc.map, &sc.agents, 0.0, &p, None);
+    let cutter = preds.iter().find(|x| sc.agents[x.agent].id == "cutter").unwrap();
+    assert_eq!(cutter.source, "lane_graph");
+    assert_eq!(cutter.modes.len(), 6);
+    check_modes(&cutter.modes, 60);
+    // The most likely modes keep the left lane; some mode changes into the ego's lane.
+    let end_y = |m: &planner::predict::Mode| m.points.last().unwrap().pos.y;
+    assert!((end_y(&cutter.modes[0]) - 3.5).abs() < 0.1);
+    assert!(cutter.modes.iter().any(|m| end_y(m).abs() < 0.1), "a lane-change mode into the right lane");
+    // Braking and accelerating profiles give different lengths.
+    let lens: Vec<f64> = cutter.modes.iter().map(|m| (m.points.last().unwrap().pos - m.points[0].pos).norm()).collect();
+    assert!(lens.iter().cloned().fold(0.0, f64::max) - lens.iter().cloned().fold(f64::INFINITY, f64::min) > 10.0);
+}
+
+#[test]
+fn lane_change_becomes_likelier_with_lateral_speed() {
+    let sc = scenario("cut_in");
+    let p = PredictionParams::default();
+    let prob_change = |t: f64| {
+        let preds = predict_all(&sc.map, &sc.agents, t, &p, None);
+        let c = preds.iter().find(|x| sc.agents[x.agent].id == "cutter").unwrap();
+        c.modes.iter().filter(|m| m.points.last().unwrap().pos.y.abs() < 0.5).map(|m| m.probability).sum::<f64>()
+    };
+    // At 1.6 s the cutter is moving toward the ego lane.
+    assert!(prob_change(1.6) > prob_change(0.0) + 0.2, "{} vs {}", prob_change(1.6), prob_change(0.0));
+}
+
+#[test]
+fn lane_graph_branches_at_an_intersection() {
+    let sc = scenario("intersection_left_turn");
+    let preds = predict_all(&sc.map, &sc.agents, 0.0, &PredictionParams::default(), None);
+    let on = preds.iter().find(|x| sc.agents[x.agent].id == "oncoming").unwrap();
+    check_modes(&on.modes, 60);
+    let ends: Vec<_> = on.modes.iter().map(|m| m.points.last().unwrap().pos).collect();
+    // Some mode goes straight south, some turns (x far from the approach lane).
+    assert!(ends.iter().any(|e| e.y < -10.0 && e.x.abs() < 3.0));
+    assert!(ends.iter().any(|e| e.x.abs() > 10.0));
+}
+
+#[test]
+fn lane_graph_falls_back_to_physics_off_the_map() {
+    let mut sc = scenario("cut_in");
+    // Move the follower far off the road.
+    for s in &mut sc.agents[1].track.states {
+        s.pos.y += 40.0;
+    }
+    let ctx_params = PredictionParams::default();
+    let ctx = Context { map: &sc.map, t0: 0.0, params: &ctx_params };
+    let modes = builtin(PredictorKind::LaneGraph).predict(&ctx, &sc.agents[1]);
+    assert_eq!(modes.len(), 3, "CV, CTRV, CA");
+    check_modes(&modes, 60);
+}
+
+#[test]
+fn physics_predictors() {
+    let sc = scenario("multi_lane");
+    for kind in [PredictorKind::Cv, PredictorKind::Ctrv, PredictorKind::Ca, PredictorKind::Physics] {
+        let preds = predict_all(&sc.map, &sc.agents, 0.0, &params(kind), None);
+        for p in preds.iter().filter(|p| sc.agents[p.agent].class.is_motorized()) {
+            check_modes(&p.modes, 60);
+            // The truck at 10 m/s straight: 60 m in 6 s.
+            if sc.agents[p.agent].id == "truck" {
+                let d = p.modes[0].points[60].pos - p.modes[0].points[0].pos;
+                assert!((d.norm() - 60.0).abs() < 1e-6, "{kind:?}: {}", d.norm());
+            }
+        }
+    }
+}
+
+#[test]
+fn oracle_returns_the_logged_future_and_says_so() {
+    let sc = scenario("cut_in");
+    let preds = predict_all(&sc.map, &sc.agents, 1.0, &params(PredictorKind::Oracle), None);
+    let c = preds.iter().find(|x| sc.agents[x.agent].id == "cutter").unwrap();
+    assert_eq!(c.source, "oracle");
+    assert_eq!(c.modes.len(), 1);
+    let logged = sc.agents[c.agent].track.state_at(3.0).unwrap().pos;
+    assert!((c.modes[0].points[20].pos - logged).norm() < 1e-9);
+    // The log ends at 8 s: the oracle stops there.
+    assert_eq!(c.modes[0].points.len(), 61);
+    let late = predict_all(&sc.map, &sc.agents, 5.0, &params(PredictorKind::Oracle), None);
+    assert_eq!(late[0].modes[0].points.len(), 31);
+}
+
+#[test]
+fn file_predictor_reads_the_documented_format() {
+    let f = FilePredictions::load(&root().join("tests/data/predictions_sample.json")).unwrap();
+    let sc = scenario("cut_in");
+    let preds = predict_all(&sc.map, &sc.agents, 0.0, &PredictionParams::default(), Some(&f));
+    let c = preds.iter().find(|x| sc.agents[x.agent].id == "cutter").unwrap();
+    assert_eq!(c.source, "file");
+    assert_eq!(c.modes.len(), 2);
+    assert!((c.modes[0].probability - 0.75).abs() < 1e-12);
+    // Current position first, then the six file steps.
+    assert_eq!(c.modes[0].points.len(), 7);
+    assert_eq!(c.modes[0].points[6].pos, v2(15.0, 2.5));
+    assert!((c.modes[1].points[2].v - 15.0).abs() < 1e-9);
+    // Agents the file does not list use the built-in predictor.
+    let other = preds.iter().find(|x| sc.agents[x.agent].id == "follower").unwrap();
+    assert_eq!(other.source, "lane_graph");
+    // At another time the file does not apply.
+    let later = predict_all(&sc.map, &sc.agents, 1.0, &PredictionParams::default(), Some(&f));
+    assert!(later.iter().all(|p| p.source != "file"));
+}
+
+#[test]
+fn file_predictor_rejects_bad_files() {
+    let cases = [
+        (r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]]], "probabilities": [1, 2]}}}"#, "agents.a.probabilities"),
+        (r#"{"t0": 0, "dt": -1, "agents": {}}"#, "dt"),
+        (r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]], [[0,0],[1,1]]], "probabilities": [1, 1]}}}"#, "agents.a.trajectories[1]"),
+        (r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]]], "probabilities": [-1]}}}"#, "agents.a.probabilities"),
+    ];
+    for (text, field) in cases {
+        let e = FilePredictions::parse("p.json", text).unwrap_err();
+        assert_eq!(e.field, field, "{e}");
+        assert!(e.to_string().starts_with("p.json"));
+    }
+    let e = FilePredictions::parse("p.json", "{\"t0\": 0,\n \"dt\": }").unwrap_err();
+    assert_eq!(e.position.map(|p| p.0), Some(2), "{e}");
+}
