@@ -124,7 +124,14 @@ impl Default for MafParams {
             beta: 6.687,
             gamma: 0.3345,
             speed_unit: SpeedUnit::Kmh,
-            mass: PerClass { car: 1500.0, truck: 8000.0, bus: 12000.0, motorcycle: 250.0, bicycle: 90.0, pedestrian: 70.0 },
+            mass: PerClass {
+                car: 1500.0,
+                truck: 8000.0,
+                bus: 12000.0,
+                motorcycle: 250.0,
+                bicycle: 90.0,
+                pedestrian: 70.0,
+            },
             type_factor: PerClass { car: 1.0, truck: 1.5, bus: 1.5, motorcycle: 1.0, bicycle: 1.0, pedestrian: 1.0 },
             cutoff_sigmas: 5.3,
         }
@@ -412,7 +419,10 @@ impl Config {
             if s.gamma_v <= s.delta_v {
                 return Err(src.error(
                     &format!("field.vrf.{name}.gamma_v"),
-                    format!("expected gamma_v > delta_v (forward extent wider than sideways), found {} <= {}", s.gamma_v, s.delta_v),
+                    format!(
+                        "expected gamma_v > delta_v (forward extent wider than sideways), found {} <= {}",
+                        s.gamma_v, s.delta_v
+                    ),
                 ));
             }
         }
@@ -424,7 +434,9 @@ impl Config {
             return Err(src.error("prediction.dt", "expected dt <= horizon"));
         }
         if p.profile_probabilities.iter().any(|&x| x < 0.0) || p.profile_probabilities.iter().sum::<f64>() <= 0.0 {
-            return Err(src.error("prediction.profile_probabilities", "expected three weights >= 0 with a positive sum"));
+            return Err(
+                src.error("prediction.profile_probabilities", "expected three weights >= 0 with a positive sum")
+            );
         }
         if self.grid.resolution > self.grid.size_x.min(self.grid.size_y) {
             return Err(src.error("grid.resolution", "expected a cell smaller than the grid"));

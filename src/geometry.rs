@@ -186,7 +186,11 @@ impl Polyline {
                 let dir = match (prev, next) {
                     (Some(a), Some(b)) => {
                         let m = a + b;
-                        if m.norm() < 1e-9 { a } else { m.normalize() }
+                        if m.norm() < 1e-9 {
+                            a
+                        } else {
+                            m.normalize()
+                        }
                     }
                     (Some(a), None) | (None, Some(a)) => a,
                     (None, None) => unreachable!(),

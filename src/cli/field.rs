@@ -70,14 +70,25 @@ pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
     let scenario = planner::io::scenario::load(&a.scenario)?;
     if !(a.time >= 0.0 && a.time <= scenario.duration) {
-        return Err(InputError::new("--time", "time", format!("expected a time within the scenario, 0 to {} s, found {}", scenario.duration, a.time)).into());
+        return Err(InputError::new(
+            "--time",
+            "time",
+            format!("expected a time within the scenario, 0 to {} s, found {}", scenario.duration, a.time),
+        )
+        .into());
     }
     let file = a.predictions.as_deref().map(FilePredictions::load).transpose()?;
     let t_start = Instant::now();
     let predictions = predict_all(&scenario.map, &scenario.agents, a.time, &cfg.prediction, file.as_ref());
     let t_pred = Instant::now();
     let ego = &scenario.ego;
-    let field = Field::build(&scenario.map, &scenario.agents, &predictions, Some(EgoRoute { route: &ego.route, reference: &ego.reference }), &cfg);
+    let field = Field::build(
+        &scenario.map,
+        &scenario.agents,
+        &predictions,
+        Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
+        &cfg,
+    );
     let t_build = Instant::now();
     let grid = Grid::centred(ego.state.pos(), cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution);
     let mut layers = Layers::new(grid);
@@ -113,7 +124,12 @@ pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
                 component: if f.is_vrf() { "vrf" } else { "maf" },
             })
             .collect(),
-        timing: Timing { predict_ms: ms(t_start, t_pred), build_ms: ms(t_pred, t_build), rasterize_ms: ms(t_build, t_raster), total_ms: ms(t_start, t_raster) },
+        timing: Timing {
+            predict_ms: ms(t_start, t_pred),
+            build_ms: ms(t_pred, t_build),
+            rasterize_ms: ms(t_build, t_raster),
+            total_ms: ms(t_start, t_raster),
+        },
     };
     super::write(&a.out.join("field.json"), &serde_json::to_string_pretty(&report)?)?;
     println!("wrote {} and {}", a.out.join("field.svg").display(), a.out.join("field.json").display());

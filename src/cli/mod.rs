@@ -9,7 +9,11 @@ use clap::{Parser, Subcommand};
 use planner::{Config, InputError};
 
 #[derive(Debug, Parser)]
-#[command(name = "planner", version, about = "MC-Risk: multi-component risk fields for risk identification and motion planning")]
+#[command(
+    name = "planner",
+    version,
+    about = "MC-Risk: multi-component risk fields for risk identification and motion planning"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

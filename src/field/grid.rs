@@ -22,7 +22,13 @@ impl Grid {
     pub fn centred(centre: Vec2, size_x: f64, size_y: f64, resolution: f64) -> Grid {
         let nx = (size_x / resolution).round().max(1.0) as usize;
         let ny = (size_y / resolution).round().max(1.0) as usize;
-        Grid { x0: centre.x - nx as f64 * resolution / 2.0, y0: centre.y - ny as f64 * resolution / 2.0, resolution, nx, ny }
+        Grid {
+            x0: centre.x - nx as f64 * resolution / 2.0,
+            y0: centre.y - ny as f64 * resolution / 2.0,
+            resolution,
+            nx,
+            ny,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -35,12 +41,17 @@ impl Grid {
     /// Centre of cell (i, j).
     #[inline]
     pub fn center(&self, i: usize, j: usize) -> Vec2 {
-        v2(self.x0 + (i as f64 + 0.5) * self.resolution, self.y0 + (j as f64 + 0.5) * self.resolution)
+        // Signed conversions: one instruction each, where unsigned 64-bit needs several.
+        // Signed conversions are one instruction each; unsigned 64-bit ones take several.
+        v2(self.x0 + (i as i64 as f64 + 0.5) * self.resolution, self.y0 + (j as i64 as f64 + 0.5) * self.resolution)
     }
 
     /// The extent covered by the cells.
     pub fn extent(&self) -> Aabb {
-        Aabb { min: v2(self.x0, self.y0), max: v2(self.x0 + self.nx as f64 * self.resolution, self.y0 + self.ny as f64 * self.resolution) }
+        Aabb {
+            min: v2(self.x0, self.y0),
+            max: v2(self.x0 + self.nx as f64 * self.resolution, self.y0 + self.ny as f64 * self.resolution),
+        }
     }
 
     /// Row range whose centres lie in [ymin, ymax] (empty when outside).
@@ -55,15 +66,35 @@ impl Grid {
 }
 
 fn index_range(lo: f64, hi: f64, origin: f64, res: f64, n: usize) -> std::ops::Range<usize> {
-    if !(hi >= lo) {
+    if hi.partial_cmp(&lo).is_none_or(|o| o.is_lt()) {
         return 0..0;
     }
-    let a = ((lo - origin) / res - 0.5).ceil().max(0.0);
-    let b = ((hi - origin) / res - 0.5).floor() + 1.0;
+    // Multiplying by the inverse may round differently from dividing; callers pad their
+    // bounds and test cells exactly, so a boundary cell is never lost.
+    let inv = 1.0 / res;
+    let a = ceil((lo - origin) * inv - 0.5).max(0.0);
+    let b = floor((hi - origin) * inv - 0.5) + 1.0;
     if b <= 0.0 || a >= n as f64 {
         return 0..0;
     }
     (a as usize)..(b.min(n as f64) as usize).max(a as usize)
+}
+
+/// `f64::floor` without a libm call (baseline x86-64 has no rounding instruction); exact for
+/// |x| < 2^52, which grid indices always are.
+#[inline]
+fn floor(x: f64) -> f64 {
+    let t = x.clamp(-4.5e15, 4.5e15) as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+#[inline]
+fn ceil(x: f64) -> f64 {
+    -floor(-x)
 }
 
 /// Summary statistics of a layer.

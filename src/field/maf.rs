@@ -8,15 +8,26 @@ use crate::config::{MafParams, SpeedUnit};
 use crate::geometry::{Polyline, Vec2};
 use crate::predict::Mode;
 
+use super::exp::exp_neg;
 use super::grid::Grid;
 use super::tube::{Foot, Scratch, Tube};
+
+/// Per-segment constants: with the speed linear along a segment (and never negative), sigma
+/// before clamping is linear in the distance along it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SegShape {
+    /// Arc length at the segment start [m] (a copy of the tube's, kept beside sigma).
+    s0: f64,
+    /// Unclamped sigma at the segment start [m] and its slope per metre along the segment.
+    sigma0: f64,
+    sigma_slope: f64,
+}
 
 /// The field of one predicted mode of one agent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModeField {
     pub tube: Tube,
-    /// Predicted speed at each vertex [m/s].
-    speeds: Vec<f64>,
+    shapes: Vec<SegShape>,
     /// Total path length s_pt [m].
     pub s_pt: f64,
     /// Arc-length-weighted mean |curvature| [1/m].
@@ -95,11 +106,15 @@ impl ModeField {
         let mass = aggregated_mass(p, m_v, t, line.stations(), &speeds);
         let growth = p.b + p.k * kappa_bar;
         let st = line.stations();
-        let sig: Vec<f64> = (0..st.len()).map(|k| (growth * st[k] + p.k_v * speeds[k].abs() + p.c).clamp(p.sigma_min, p.sigma_max)).collect();
-        let tube = Tube::new(line.points(), |k| p.cutoff_sigmas * sig[k].max(sig[k + 1]), |k| p.cutoff_sigmas * sig[k]);
+        let raw: Vec<f64> = (0..st.len()).map(|k| growth * st[k] + p.k_v * speeds[k].abs() + p.c).collect();
+        let sig = |k: usize| raw[k].clamp(p.sigma_min, p.sigma_max);
+        let tube = Tube::new(line.points(), |k| p.cutoff_sigmas * sig(k).max(sig(k + 1)), |k| p.cutoff_sigmas * sig(k));
+        let shapes = (0..st.len() - 1)
+            .map(|k| SegShape { s0: st[k], sigma0: raw[k], sigma_slope: (raw[k + 1] - raw[k]) / (st[k + 1] - st[k]) })
+            .collect();
         let field = ModeField {
             tube,
-            speeds,
+            shapes,
             s_pt,
             kappa_bar,
             mass,
@@ -126,23 +141,16 @@ impl ModeField {
         self.scale * (s - self.s_pt).powi(2)
     }
 
-    #[inline]
-    fn speed_at(&self, f: &Foot) -> (f64, f64) {
-        let sg = &self.tube.segs[f.seg];
-        let (v0, v1) = (self.speeds[f.seg], self.speeds[f.seg + 1]);
-        (v0 + (v1 - v0) * f.along / sg.len, (v1 - v0) / sg.len)
-    }
-
     /// Value at a foot point.
     #[inline]
     pub fn value_at(&self, f: &Foot) -> f64 {
-        let s = self.tube.segs[f.seg].s0 + f.along;
-        let (v, _) = self.speed_at(f);
-        let sigma = self.sigma(s, v);
-        if f.d2 > (self.cutoff * sigma).powi(2) {
+        let sh = &self.shapes[f.seg];
+        let sigma = (sh.sigma0 + sh.sigma_slope * f.along).clamp(self.sigma_min, self.sigma_max);
+        let x = f.d2 / (2.0 * sigma * sigma);
+        if x > 0.5 * self.cutoff * self.cutoff {
             return 0.0;
         }
-        self.height(s) * (-f.d2 / (2.0 * sigma * sigma)).exp()
+        self.height(sh.s0 + f.along) * exp_neg(-x)
     }
 
     /// Value at `p`.
@@ -152,26 +160,36 @@ impl ModeField {
 
     /// Value and analytic gradient at `p`.
     pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
-        let Some(f) = self.tube.nearest(p) else { return (0.0, Vec2::zeros()) };
+        match self.tube.nearest(p) {
+            Some(f) => self.value_grad_at(p, &f),
+            None => (0.0, Vec2::zeros()),
+        }
+    }
+
+    /// Value and analytic gradient at `p`, whose foot is `f`.
+    pub fn value_grad_at(&self, p: Vec2, f: &Foot) -> (f64, Vec2) {
         let sg = &self.tube.segs[f.seg];
-        let s = sg.s0 + f.along;
-        let (v, dv_ds) = self.speed_at(&f);
-        let raw = self.growth * s + self.k_v * v.abs() + self.c;
+        let sh = &self.shapes[f.seg];
+        let s = sh.s0 + f.along;
+        let raw = sh.sigma0 + sh.sigma_slope * f.along;
         let sigma = raw.clamp(self.sigma_min, self.sigma_max);
-        if f.d2 > (self.cutoff * sigma).powi(2) {
+        let inv_sigma = 1.0 / sigma;
+        let inv_s2 = inv_sigma * inv_sigma;
+        let x = 0.5 * f.d2 * inv_s2;
+        if x > 0.5 * self.cutoff * self.cutoff {
             return (0.0, Vec2::zeros());
         }
-        let clamped = raw < self.sigma_min || raw > self.sigma_max;
-        let dsigma_ds = if clamped { 0.0 } else { self.growth + self.k_v * v.signum() * dv_ds };
-        let e = (-f.d2 / (2.0 * sigma * sigma)).exp();
+        let dsigma_ds = if raw < self.sigma_min || raw > self.sigma_max { 0.0 } else { sh.sigma_slope };
+        let e = exp_neg(-x);
         let a = self.height(s);
         let value = a * e;
         // dV/ds = e (a' + a d^2 sigma' / sigma^3); dV/d(d^2) = -a e / (2 sigma^2).
         let da_ds = 2.0 * self.scale * (s - self.s_pt);
-        let dv_ds_total = e * (da_ds + a * f.d2 * dsigma_ds / sigma.powi(3));
-        let dv_dd2 = -value / (2.0 * sigma * sigma);
-        let (grad_s, grad_d2) = sg.foot_gradients(p, &f);
-        (value, grad_s * dv_ds_total + grad_d2 * dv_dd2)
+        let dv_ds = e * (da_ds + a * f.d2 * dsigma_ds * inv_s2 * inv_sigma);
+        let dv_dd2 = -0.5 * value * inv_s2;
+        // grad d^2 = 2 (p - foot); grad s = u inside the segment, 0 at a vertex.
+        let (grad_s, grad_d2) = sg.foot_gradients(p, f);
+        (value, grad_s * dv_ds + grad_d2 * dv_dd2)
     }
 
     /// Adds the mode's field to `out` over `grid`.
@@ -189,7 +207,8 @@ mod tests {
 
     fn straight(v: f64, len: f64) -> Mode {
         let n = 60;
-        let points = (0..=n).map(|k| ModePoint { t: k as f64 * 0.1, pos: v2(len * k as f64 / n as f64, 0.0), v }).collect();
+        let points =
+            (0..=n).map(|k| ModePoint { t: k as f64 * 0.1, pos: v2(len * k as f64 / n as f64, 0.0), v }).collect();
         Mode { probability: 1.0, points }
     }
 
@@ -200,7 +219,11 @@ mod tests {
         let expect = 1500.0 * (1.566e-14 * 36f64.powf(6.687) + 0.3345);
         assert_relative_eq!(virtual_mass(&p, 1500.0, 1.0, 10.0), expect, max_relative = 1e-12);
         // Constant speed: the aggregate equals the point value.
-        assert_relative_eq!(aggregated_mass(&p, 1500.0, 1.0, &[0.0, 5.0, 20.0], &[10.0, 10.0, 10.0]), expect, max_relative = 1e-12);
+        assert_relative_eq!(
+            aggregated_mass(&p, 1500.0, 1.0, &[0.0, 5.0, 20.0], &[10.0, 10.0, 10.0]),
+            expect,
+            max_relative = 1e-12
+        );
     }
 
     #[test]

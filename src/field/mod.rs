@@ -1,7 +1,9 @@
 //! The MC-Risk field `R(x, y) = sum_i MAF_i + sum_k VRF_k + RPF`, composed from per-agent
 //! components that stay addressable (risk identification needs actor i's own field).
 
+pub mod exp;
 pub mod grid;
+pub mod index;
 pub mod maf;
 pub mod rpf;
 pub mod tube;
@@ -79,6 +81,21 @@ pub struct Field {
     pub agents: Vec<AgentField>,
     /// The road term; `None` without a map or under the "without RPF" ablation.
     pub road: Option<RpfField>,
+    /// Point-query acceleration, built on the first whole-scene query.
+    index: std::sync::OnceLock<PointIndex>,
+}
+
+/// Which tube an index entry refers to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum TubeRef {
+    Mode { agent: u32, mode: u32 },
+    Lane(u32),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct PointIndex {
+    tubes: Vec<TubeRef>,
+    segments: index::SegmentIndex,
 }
 
 /// The rasterised field, by component.
@@ -101,7 +118,13 @@ impl Layers {
 impl Field {
     /// Builds the field from predictions. VRUs get a VRF (or, under the ablation, an MAF over
     /// their predicted modes); motorized agents an MAF.
-    pub fn build(map: &Map, agents: &[crate::scene::Agent], predictions: &[Prediction], ego: Option<EgoRoute<'_>>, cfg: &Config) -> Field {
+    pub fn build(
+        map: &Map,
+        agents: &[crate::scene::Agent],
+        predictions: &[Prediction],
+        ego: Option<EgoRoute<'_>>,
+        cfg: &Config,
+    ) -> Field {
         let maf = cfg.effective_maf();
         let ab = &cfg.field.ablation;
         let fields = predictions
@@ -121,21 +144,72 @@ impl Field {
             Some(e) if !ab.no_rpf && !map.is_empty() => Some(RpfField::new(map, e.route, e.reference, &cfg.field.rpf)),
             _ => None,
         };
-        Field { agents: fields, road }
+        Field { agents: fields, road, index: std::sync::OnceLock::new() }
+    }
+
+    fn tube(&self, r: TubeRef) -> &tube::Tube {
+        match r {
+            TubeRef::Mode { agent, mode } => match &self.agents[agent as usize].component {
+                Component::Maf(modes) => &modes[mode as usize].tube,
+                Component::Vrf(_) => unreachable!("index entries point at MAF modes"),
+            },
+            TubeRef::Lane(l) => &self.road.as_ref().expect("lane entries need a road").lanes[l as usize].tube,
+        }
+    }
+
+    fn point_index(&self) -> &PointIndex {
+        self.index.get_or_init(|| {
+            let mut tubes = Vec::new();
+            for (a, af) in self.agents.iter().enumerate() {
+                if let Component::Maf(modes) = &af.component {
+                    tubes.extend((0..modes.len()).map(|m| TubeRef::Mode { agent: a as u32, mode: m as u32 }));
+                }
+            }
+            if let Some(r) = &self.road {
+                tubes.extend((0..r.lanes.len()).map(|l| TubeRef::Lane(l as u32)));
+            }
+            let segments = index::SegmentIndex::new(tubes.iter().map(|&t| self.tube(t)));
+            PointIndex { tubes, segments }
+        })
+    }
+
+    /// Builds the point-query index now (it is otherwise built on the first query).
+    pub fn prepare_point_queries(&self) {
+        self.point_index();
     }
 
     /// R(p).
     pub fn value(&self, p: Vec2) -> f64 {
-        self.agents.iter().map(|a| a.value(p)).sum::<f64>() + self.road.as_ref().map_or(0.0, |r| r.value(p))
+        self.value_grad(p).0
     }
 
     /// R(p) and its analytic gradient.
     pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
-        let init = self.road.as_ref().map_or((0.0, Vec2::zeros()), |r| r.value_grad(p));
-        self.agents.iter().fold(init, |(v, g), a| {
-            let (av, ag) = a.value_grad(p);
-            (v + av, g + ag)
-        })
+        let mut v = self.road.as_ref().map_or(0.0, |r| r.off_road(p));
+        let mut g = Vec2::zeros();
+        for a in &self.agents {
+            if let Component::Vrf(f) = &a.component {
+                let (fv, fg) = f.value_grad(p);
+                v += fv;
+                g += fg;
+            }
+        }
+        let idx = self.point_index();
+        idx.segments.for_each_foot(p, |t, foot| {
+            let (fv, fg) = match idx.tubes[t] {
+                TubeRef::Mode { agent, mode } => match &self.agents[agent as usize].component {
+                    Component::Maf(modes) => modes[mode as usize].value_grad_at(p, foot),
+                    Component::Vrf(_) => unreachable!(),
+                },
+                TubeRef::Lane(l) => {
+                    let road = self.road.as_ref().expect("lane entries need a road");
+                    road.lane_value_grad_at(&road.lanes[l as usize], p, foot)
+                }
+            };
+            v += fv;
+            g += fg;
+        });
+        (v, g)
     }
 
     /// Rasterises every component into `layers` (cleared first).

@@ -15,6 +15,7 @@ use crate::config::RpfParams;
 use crate::geometry::{Polygon, Polyline, Vec2};
 use crate::scene::Map;
 
+use super::exp::exp_neg;
 use super::grid::Grid;
 use super::tube::{Foot, Scratch, Tube};
 
@@ -95,7 +96,9 @@ impl RpfField {
 
     fn lane_value(&self, term: &LaneTerm, f: &Foot) -> f64 {
         match self.shape(term.direction[f.seg]) {
-            Some((lambda, sigma)) if f.d2 <= (self.p.cutoff_sigmas * sigma).powi(2) => lambda * (-f.d2 / (2.0 * sigma * sigma)).exp(),
+            Some((lambda, sigma)) if f.d2 <= (self.p.cutoff_sigmas * sigma).powi(2) => {
+                lambda * exp_neg(-f.d2 / (2.0 * sigma * sigma))
+            }
             _ => 0.0,
         }
     }
@@ -119,15 +122,24 @@ impl RpfField {
         let mut g = Vec2::zeros();
         for term in &self.lanes {
             if let Some(f) = term.tube.nearest(p) {
-                let val = self.lane_value(term, &f);
-                if let (true, Some((_, sigma))) = (val > 0.0, self.shape(term.direction[f.seg])) {
-                    let (_, grad_d2) = term.tube.segs[f.seg].foot_gradients(p, &f);
-                    v += val;
-                    g += grad_d2 * (-val / (2.0 * sigma * sigma));
-                }
+                let (lv, lg) = self.lane_value_grad_at(term, p, &f);
+                v += lv;
+                g += lg;
             }
         }
         (v, g)
+    }
+
+    /// One lane term's value and gradient at `p`, whose foot on that lane is `f`.
+    pub fn lane_value_grad_at(&self, term: &LaneTerm, p: Vec2, f: &Foot) -> (f64, Vec2) {
+        let val = self.lane_value(term, f);
+        match (val > 0.0, self.shape(term.direction[f.seg])) {
+            (true, Some((_, sigma))) => {
+                let (_, grad_d2) = term.tube.segs[f.seg].foot_gradients(p, f);
+                (val, grad_d2 * (-val / (2.0 * sigma * sigma)))
+            }
+            _ => (0.0, Vec2::zeros()),
+        }
     }
 
     /// Adds the road field to `out` over `grid`.

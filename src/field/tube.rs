@@ -49,7 +49,7 @@ impl Foot {
 
 impl Seg {
     /// The clamped foot of `p` if the segment's rectangle covers it.
-    #[inline]
+    #[inline(always)]
     pub fn foot(&self, p: Vec2) -> Option<(f64, f64)> {
         let dx = p.x - self.p.x;
         let dy = p.y - self.p.y;
@@ -58,25 +58,62 @@ impl Seg {
         if a < -self.ext0 || a > self.len + self.ext1 || l.abs() > self.r {
             return None;
         }
-        Some(if a < 0.0 {
-            (0.0, dx * dx + dy * dy)
-        } else if a > self.len {
-            let (ex, ey) = (dx - self.u.x * self.len, dy - self.u.y * self.len);
-            (self.len, ex * ex + ey * ey)
-        } else {
-            (a, l * l)
-        })
+        // Clamped foot: the distance splits into the lateral part and the overshoot past an end.
+        let along = a.clamp(0.0, self.len);
+        let e = a - along;
+        Some((along, l * l + e * e))
     }
 
     /// Gradient of the arc length and of the squared distance of the foot with respect to `p`.
     pub fn foot_gradients(&self, p: Vec2, foot: &Foot) -> (Vec2, Vec2) {
+        // Inside the segment p - foot is along the normal, at a vertex it is not: in both cases
+        // the gradient of |p - foot|^2 is 2 (p - foot).
         let q = self.p + self.u * foot.along;
-        if foot.at_vertex(self) {
-            (Vec2::zeros(), (p - q) * 2.0)
+        let grad_s = if foot.at_vertex(self) { Vec2::zeros() } else { self.u };
+        (grad_s, (p - q) * 2.0)
+    }
+
+    /// Calls `f(i, j)` for the cells of `grid` whose centres may lie in the rectangle (a
+    /// superset by 1e-9 m; callers test exactly).
+    #[inline(always)]
+    pub fn scan(&self, grid: &Grid, mut f: impl FnMut(usize, usize)) {
+        self.scan_lines(grid, |line, range, by_rows| {
+            for k in range {
+                if by_rows {
+                    f(k, line)
+                } else {
+                    f(line, k)
+                }
+            }
+        });
+    }
+
+    /// The cells of [`Seg::scan`] as scanlines: `f(line, range, by_rows)` with `line` the row j
+    /// and `range` the columns when `by_rows`, else `line` the column i and `range` the rows.
+    /// Scans along the rectangle's longer side: few scanlines with many cells each.
+    #[inline(always)]
+    pub fn scan_lines(&self, grid: &Grid, mut f: impl FnMut(usize, std::ops::Range<usize>, bool)) {
+        let b = self.aabb();
+        let res = grid.resolution;
+        if b.max.x - b.min.x >= b.max.y - b.min.y {
+            let span = RowSpan::new(self.u.x, self.u.y, self);
+            for j in grid.rows_between(b.min.y, b.max.y) {
+                let (lo, hi) = span.at(grid.y0 + (j as i64 as f64 + 0.5) * res - self.p.y);
+                f(j, grid.cols_between(lo + self.p.x - 1e-9, hi + self.p.x + 1e-9), true);
+            }
         } else {
-            let n = crate::geometry::left_normal(self.u);
-            (self.u, n * (2.0 * n.dot(&(p - q))))
+            // The same with x and y exchanged (the lateral bound is symmetric in its sign).
+            let span = RowSpan::new(self.u.y, self.u.x, self);
+            for i in grid.cols_between(b.min.x, b.max.x) {
+                let (lo, hi) = span.at(grid.x0 + (i as i64 as f64 + 0.5) * res - self.p.x);
+                f(i, grid.rows_between(lo + self.p.y - 1e-9, hi + self.p.y + 1e-9), false);
+            }
         }
+    }
+
+    /// The rectangle grown by `m` on every side.
+    pub fn grown(&self, m: f64) -> Seg {
+        Seg { ext0: self.ext0 + m, ext1: self.ext1 + m, r: self.r + m, ..*self }
     }
 
     fn aabb(&self) -> Aabb {
@@ -84,6 +121,62 @@ impl Seg {
         let a = self.p - self.u * self.ext0;
         let b = self.p + self.u * (self.len + self.ext1);
         Aabb::of([a + n, a - n, b + n, b - n])
+    }
+}
+
+/// The interval along a scanline (relative to the segment start) where the line crosses a
+/// segment's rectangle. In scanline coordinates (`a` along the line, `b` across it) the segment
+/// direction is (ua, ub); both bounds are linear in the scanline's offset `db`, so each
+/// scanline costs a few multiply-adds.
+struct RowSpan {
+    /// Along-constraint bounds `c0 + db * c1` (two of them), or `None` when `ua` is zero.
+    along: Option<(f64, f64, f64)>,
+    /// Lateral-constraint bounds, or `None` when `ub` is zero.
+    lateral: Option<(f64, f64, f64)>,
+    ua: f64,
+    ub: f64,
+    amin: f64,
+    amax: f64,
+    r: f64,
+}
+
+impl RowSpan {
+    fn new(ua: f64, ub: f64, sg: &Seg) -> Self {
+        let (amin, amax) = (-sg.ext0, sg.len + sg.ext1);
+        let along = (ua.abs() > 1e-12).then(|| (amin / ua, amax / ua, -ub / ua));
+        let lateral = (ub.abs() > 1e-12).then(|| (-sg.r / ub, sg.r / ub, ua / ub));
+        RowSpan { along, lateral, ua, ub, amin, amax, r: sg.r }
+    }
+
+    #[inline]
+    fn at(&self, db: f64) -> (f64, f64) {
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        match self.along {
+            Some((a, b, c)) => {
+                let (p, q) = (a + db * c, b + db * c);
+                lo = lo.max(p.min(q));
+                hi = hi.min(p.max(q));
+            }
+            None => {
+                let along = db * self.ub;
+                if along < self.amin || along > self.amax {
+                    return (0.0, -1.0);
+                }
+            }
+        }
+        match self.lateral {
+            Some((a, b, c)) => {
+                let (p, q) = (a + db * c, b + db * c);
+                lo = lo.max(p.min(q));
+                hi = hi.min(p.max(q));
+            }
+            None => {
+                if (self.ua * db).abs() > self.r {
+                    return (0.0, -1.0);
+                }
+            }
+        }
+        (lo, hi)
     }
 }
 
@@ -102,19 +195,65 @@ pub struct Tube {
 pub struct Scratch {
     stamp: Vec<u32>,
     epoch: u32,
+    /// Per cell: the best squared distance so far, its segment and the distance along it.
     best: Vec<(f64, u32, f64)>,
+    /// Cells stamped in this epoch, in first-visit order (the first `n_touched` entries).
     touched: Vec<u32>,
+    n_touched: usize,
 }
 
 impl Scratch {
+    /// Offers segment `k`'s foot at the cells of one scanline; keeps the nearest per cell.
+    /// The arithmetic is `Seg::foot` at `Grid::center` operation for operation (the parts that
+    /// are constant along the line hoisted), so the grid and the point query agree exactly.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn visit_line(
+        &mut self,
+        grid: &Grid,
+        k: u32,
+        sg: &Seg,
+        line: usize,
+        range: std::ops::Range<usize>,
+        by_rows: bool,
+        epoch: u32,
+    ) {
+        let (ux, uy, len, r) = (sg.u.x, sg.u.y, sg.len, sg.r);
+        let (amin, amax) = (-sg.ext0, sg.len + sg.ext1);
+        let res = grid.resolution;
+        for m in range {
+            let (i, j) = if by_rows { (m, line) } else { (line, m) };
+            let dx = (grid.x0 + (i as i64 as f64 + 0.5) * res) - sg.p.x;
+            let dy = (grid.y0 + (j as i64 as f64 + 0.5) * res) - sg.p.y;
+            let a = dx * ux + dy * uy;
+            let l = ux * dy - uy * dx;
+            if a < amin || a > amax || l.abs() > r {
+                continue;
+            }
+            let along = a.clamp(0.0, len);
+            let e = a - along;
+            let d2 = l * l + e * e;
+            let cell = j * grid.nx + i;
+            if self.stamp[cell] != epoch {
+                self.stamp[cell] = epoch;
+                self.best[cell] = (d2, k, along);
+                self.touched[self.n_touched] = cell as u32;
+                self.n_touched += 1;
+            } else if d2 < self.best[cell].0 {
+                self.best[cell] = (d2, k, along);
+            }
+        }
+    }
+
     fn prepare(&mut self, n: usize) {
         if self.stamp.len() != n || self.epoch == u32::MAX {
             self.stamp = vec![0; n];
             self.best = vec![(0.0, 0, 0.0); n];
+            self.touched = vec![0; n];
             self.epoch = 0;
         }
         self.epoch += 1;
-        self.touched.clear();
+        self.n_touched = 0;
     }
 }
 
@@ -167,6 +306,20 @@ impl Tube {
         self.segs.last().map_or(0.0, |s| s.s0 + s.len)
     }
 
+    /// The foot of `p` among the segments `ks` (in increasing order; ties go to the earlier).
+    #[inline]
+    pub fn nearest_among(&self, p: Vec2, ks: impl Iterator<Item = usize>) -> Option<Foot> {
+        let mut best: Option<Foot> = None;
+        for k in ks {
+            if let Some((along, d2)) = self.segs[k].foot(p) {
+                if best.is_none_or(|f| d2 < f.d2) {
+                    best = Some(Foot { seg: k, along, d2 });
+                }
+            }
+        }
+        best
+    }
+
     /// The foot of `p`, if any segment covers it (ties go to the earlier segment).
     pub fn nearest(&self, p: Vec2) -> Option<Foot> {
         if !self.aabb.contains(p) {
@@ -194,42 +347,12 @@ impl Tube {
     pub fn raster(&self, grid: &Grid, scratch: &mut Scratch, mut f: impl FnMut(usize, &Foot)) {
         scratch.prepare(grid.len());
         let epoch = scratch.epoch;
-        let res = grid.resolution;
         for (k, sg) in self.segs.iter().enumerate() {
-            let b = sg.aabb();
-            let n = crate::geometry::left_normal(sg.u);
-            for j in grid.rows_between(b.min.y, b.max.y) {
-                let y = grid.y0 + (j as f64 + 0.5) * res;
-                // x-interval where the row's points lie in the rectangle: along and lateral are
-                // linear in x with slopes u.x and n.x = -u.y.
-                let dy = y - sg.p.y;
-                let mut lo = f64::NEG_INFINITY;
-                let mut hi = f64::INFINITY;
-                for (slope, offset, min, max) in [(sg.u.x, dy * sg.u.y, -sg.ext0, sg.len + sg.ext1), (n.x, dy * n.y, -sg.r, sg.r)] {
-                    if slope.abs() > 1e-12 {
-                        let (a, c) = ((min - offset) / slope, (max - offset) / slope);
-                        lo = lo.max(a.min(c));
-                        hi = hi.min(a.max(c));
-                    } else if offset < min || offset > max {
-                        hi = f64::NEG_INFINITY;
-                    }
-                }
-                let row = j * grid.nx;
-                for i in grid.cols_between(lo + sg.p.x - 1e-9, hi + sg.p.x + 1e-9) {
-                    let p = grid.center(i, j);
-                    let Some((along, d2)) = sg.foot(p) else { continue };
-                    let cell = row + i;
-                    if scratch.stamp[cell] != epoch {
-                        scratch.stamp[cell] = epoch;
-                        scratch.best[cell] = (d2, k as u32, along);
-                        scratch.touched.push(cell as u32);
-                    } else if d2 < scratch.best[cell].0 {
-                        scratch.best[cell] = (d2, k as u32, along);
-                    }
-                }
-            }
+            sg.scan_lines(grid, |line, range, by_rows| {
+                scratch.visit_line(grid, k as u32, sg, line, range, by_rows, epoch)
+            });
         }
-        for &cell in &scratch.touched {
+        for &cell in &scratch.touched[..scratch.n_touched] {
             let (d2, seg, along) = scratch.best[cell as usize];
             f(cell as usize, &Foot { seg: seg as usize, along, d2 });
         }
@@ -244,10 +367,12 @@ mod tests {
     /// The rasterised foot equals the point query at every cell centre, for a curvy polyline.
     #[test]
     fn raster_matches_point_query() {
-        let pts: Vec<Vec2> = (0..40).map(|k| {
-            let t = k as f64 * 0.15;
-            v2(10.0 * t.cos() + t * 3.0, 10.0 * t.sin())
-        }).collect();
+        let pts: Vec<Vec2> = (0..40)
+            .map(|k| {
+                let t = k as f64 * 0.15;
+                v2(10.0 * t.cos() + t * 3.0, 10.0 * t.sin())
+            })
+            .collect();
         let tube = Tube::new(&pts, |k| 2.0 + 0.1 * k as f64, |k| 2.0 + 0.1 * k as f64 - 0.1);
         let grid = Grid::centred(v2(5.0, 0.0), 60.0, 60.0, 0.5);
         let mut seen = vec![None; grid.len()];

@@ -59,11 +59,11 @@ impl VrfField {
         let (tx, ty) = (self.t.x / self.length, self.t.y / self.length);
         let (nx, ny) = (-self.t.y / self.width, self.t.x / self.width);
         for j in 0..grid.ny {
-            let dy = grid.y0 + (j as f64 + 0.5) * grid.resolution - self.centre.y;
+            let dy = grid.y0 + (j as i64 as f64 + 0.5) * grid.resolution - self.centre.y;
             let row = &mut out[j * grid.nx..(j + 1) * grid.nx];
             let dx0 = grid.x0 + 0.5 * grid.resolution - self.centre.x;
             for (i, cell) in row.iter_mut().enumerate() {
-                let dx = dx0 + i as f64 * grid.resolution;
+                let dx = dx0 + i as i64 as f64 * grid.resolution;
                 let a = dx * tx + dy * ty;
                 let b = dx * nx + dy * ny;
                 *cell += self.h / (a * a + b * b + 1.0);
@@ -93,7 +93,14 @@ mod tests {
     #[test]
     fn walking_pedestrian_peak_is_shifted_forward() {
         // 1.4 m/s along +y: centre shifted by 0.5 * 1.4 = 0.7 m, length 1 + 1.4 = 2.4 m.
-        let s = AgentState { t: 0.0, pos: v2(3.0, 4.0), yaw: std::f64::consts::FRAC_PI_2, v: 1.4, vel: v2(0.0, 1.4), acc: 0.0 };
+        let s = AgentState {
+            t: 0.0,
+            pos: v2(3.0, 4.0),
+            yaw: std::f64::consts::FRAC_PI_2,
+            v: 1.4,
+            vel: v2(0.0, 1.4),
+            acc: 0.0,
+        };
         let f = VrfField::new(&s, AgentClass::Pedestrian, &VrfParams::default());
         assert_relative_eq!(f.centre, v2(3.0, 4.7), epsilon = 1e-12);
         assert_relative_eq!(f.value(v2(3.0, 4.7)), 150.0);

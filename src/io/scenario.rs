@@ -263,7 +263,12 @@ fn build_agent(a: &RawAgent, path: &str, src: &Source) -> Result<Agent, InputErr
         let yaw = match s.yaw {
             Some(y) => y,
             None if motion.norm() > 1e-6 => motion.y.atan2(motion.x),
-            None => return Err(src.error(&format!("{sp}.yaw"), "expected a yaw: the agent does not move here, so none can be derived")),
+            None => {
+                return Err(src.error(
+                    &format!("{sp}.yaw"),
+                    "expected a yaw: the agent does not move here, so none can be derived",
+                ))
+            }
         };
         let v = match s.v {
             Some(v) => v,
@@ -328,7 +333,9 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
     let mut index = BTreeMap::new();
     for (i, l) in raw.lanes.iter().enumerate() {
         if let Some(j) = index.insert(l.id.as_str(), i) {
-            return Err(src.error(&format!("map.lanes[{i}].id"), format!("duplicate lane id `{}` (also map.lanes[{j}])", l.id)));
+            return Err(
+                src.error(&format!("map.lanes[{i}].id"), format!("duplicate lane id `{}` (also map.lanes[{j}])", l.id))
+            );
         }
     }
     let lookup = |path: String, id: &str| -> Result<usize, InputError> {
@@ -343,7 +350,10 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
                 continue;
             }
             let bounds = match (&l.left_boundary, &l.right_boundary) {
-                (Some(a), Some(b)) => Some((polyline(src, &format!("{path}.left_boundary"), a)?, polyline(src, &format!("{path}.right_boundary"), b)?)),
+                (Some(a), Some(b)) => Some((
+                    polyline(src, &format!("{path}.left_boundary"), a)?,
+                    polyline(src, &format!("{path}.right_boundary"), b)?,
+                )),
                 (None, None) => None,
                 _ => return Err(src.error(&path, "expected both left_boundary and right_boundary, or neither")),
             };
@@ -359,14 +369,19 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
             } else if let Some([from, to]) = &l.connect {
                 let (a, b) = (lookup(format!("{path}.connect[0]"), from)?, lookup(format!("{path}.connect[1]"), to)?);
                 let (Some(ga), Some(gb)) = (&geo[a], &geo[b]) else {
-                    return Err(src.error(&format!("{path}.connect"), "expected to connect lanes with explicit geometry, not other connectors"));
+                    return Err(src.error(
+                        &format!("{path}.connect"),
+                        "expected to connect lanes with explicit geometry, not other connectors",
+                    ));
                 };
                 let (ca, cb) = (&ga.0, &gb.0);
                 let pts = hermite(ca.last(), ca.tangent_at(ca.length()), cb.first(), cb.tangent_at(0.0));
-                Polyline::new(pts).ok_or_else(|| src.error(&format!("{path}.connect"), "the connected ends coincide"))?
+                Polyline::new(pts)
+                    .ok_or_else(|| src.error(&format!("{path}.connect"), "the connected ends coincide"))?
             } else {
                 let (lb, rb) = bounds.as_ref().unwrap();
-                Polyline::new(midline(lb, rb).0).ok_or_else(|| src.error(&path, "left and right boundaries give a degenerate centerline"))?
+                Polyline::new(midline(lb, rb).0)
+                    .ok_or_else(|| src.error(&path, "left and right boundaries give a degenerate centerline"))?
             };
             let (width, polygon) = match (&bounds, l.width) {
                 (Some((lb, rb)), None) => {
@@ -380,11 +395,16 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
                 }
                 (None, None) if l.connect.is_some() => {
                     let [a, b] = l.connect.as_ref().unwrap();
-                    let w = (geo[index[a.as_str()]].as_ref().unwrap().1 + geo[index[b.as_str()]].as_ref().unwrap().1) / 2.0;
+                    let w =
+                        (geo[index[a.as_str()]].as_ref().unwrap().1 + geo[index[b.as_str()]].as_ref().unwrap().1) / 2.0;
                     (w, lane_polygon(&centerline, w))
                 }
-                (Some(_), Some(_)) => return Err(src.error(&format!("{path}.width"), "expected either width or boundaries, not both")),
-                (None, None) => return Err(src.error(&format!("{path}.width"), "expected a width (or left/right boundaries)")),
+                (Some(_), Some(_)) => {
+                    return Err(src.error(&format!("{path}.width"), "expected either width or boundaries, not both"))
+                }
+                (None, None) => {
+                    return Err(src.error(&format!("{path}.width"), "expected a width (or left/right boundaries)"))
+                }
             };
             geo[i] = Some((centerline, width, polygon));
         }
@@ -395,7 +415,16 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
         .zip(geo)
         .map(|(l, g)| {
             let (centerline, width, polygon) = g.expect("every lane got geometry");
-            Lane { id: l.id.clone(), centerline, width, polygon, successors: vec![], predecessors: vec![], left: None, right: None }
+            Lane {
+                id: l.id.clone(),
+                centerline,
+                width,
+                polygon,
+                successors: vec![],
+                predecessors: vec![],
+                left: None,
+                right: None,
+            }
         })
         .collect();
     // Links, completed in both directions.
@@ -436,7 +465,9 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
             let back_is_right = (side == "left") == same;
             let slot_here = if side == "left" { &mut lanes[i].left } else { &mut lanes[i].right };
             if slot_here.is_some_and(|n| n != here) {
-                return Err(src.error(&path, format!("contradicts the {side} neighbour implied by lane `{}`", lanes[j].id)));
+                return Err(
+                    src.error(&path, format!("contradicts the {side} neighbour implied by lane `{}`", lanes[j].id))
+                );
             }
             *slot_here = Some(here);
             let slot_back = if back_is_right { &mut lanes[j].right } else { &mut lanes[j].left };
@@ -453,14 +484,21 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
                 let pts = points(&p.points);
                 let poly = Polygon::new(pts);
                 if p.points.len() < 3 || poly.area() < 1e-9 {
-                    Err(src.error(&format!("map.{name}[{i}].points"), "expected a polygon of at least 3 points enclosing an area"))
+                    Err(src.error(
+                        &format!("map.{name}[{i}].points"),
+                        "expected a polygon of at least 3 points enclosing an area",
+                    ))
                 } else {
                     Ok(poly)
                 }
             })
             .collect()
     };
-    Ok(Map { lanes, drivable_extra: polygons(&raw.drivable, "drivable")?, crosswalks: polygons(&raw.crosswalks, "crosswalks")? })
+    Ok(Map {
+        lanes,
+        drivable_extra: polygons(&raw.drivable, "drivable")?,
+        crosswalks: polygons(&raw.crosswalks, "crosswalks")?,
+    })
 }
 
 fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
@@ -485,8 +523,18 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
             return Err(src.error("ego.route", "a route needs map lanes"));
         }
         let end = goal.map(|g| g.pos).unwrap_or(pos + heading(e.yaw) * 500.0);
-        let reference = Polyline::new([pos, end]).ok_or_else(|| src.error("ego.goal", "the goal is at the ego's position"))?;
-        return Ok(Ego { state, length: e.length, width: e.width, wheelbase: e.wheelbase, desired_speed: e.desired_speed, route: vec![], reference, goal });
+        let reference =
+            Polyline::new([pos, end]).ok_or_else(|| src.error("ego.goal", "the goal is at the ego's position"))?;
+        return Ok(Ego {
+            state,
+            length: e.length,
+            width: e.width,
+            wheelbase: e.wheelbase,
+            desired_speed: e.desired_speed,
+            route: vec![],
+            reference,
+            goal,
+        });
     }
     let route = if let Some(ids) = &e.route {
         if ids.is_empty() {
@@ -494,12 +542,18 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         }
         let mut route = Vec::new();
         for (k, id) in ids.iter().enumerate() {
-            let i = map.lane_index(id).ok_or_else(|| src.error(&format!("ego.route[{k}]"), format!("unknown lane id `{id}`")))?;
+            let i = map
+                .lane_index(id)
+                .ok_or_else(|| src.error(&format!("ego.route[{k}]"), format!("unknown lane id `{id}`")))?;
             if let Some(&prev) = route.last() {
                 let l: &Lane = &map.lanes[prev];
-                let linked = l.successors.contains(&i) || [l.left, l.right].iter().flatten().any(|n| n.lane == i && n.same_direction);
+                let linked = l.successors.contains(&i)
+                    || [l.left, l.right].iter().flatten().any(|n| n.lane == i && n.same_direction);
                 if !linked {
-                    return Err(src.error(&format!("ego.route[{k}]"), format!("lane `{id}` is neither a successor nor a same-direction neighbour of `{}`", l.id)));
+                    return Err(src.error(
+                        &format!("ego.route[{k}]"),
+                        format!("lane `{id}` is neither a successor nor a same-direction neighbour of `{}`", l.id),
+                    ));
                 }
             }
             route.push(i);
@@ -510,12 +564,23 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
             .match_lane(pos, e.yaw)
             .ok_or_else(|| src.error("ego", "the ego is on no lane aligned with its heading; give ego.route"))?;
         match goal {
-            Some(g) => shortest_route(map, start, g.pos).ok_or_else(|| src.error("ego.goal", "the goal is not reachable from the ego's lane along the lane graph"))?,
+            Some(g) => shortest_route(map, start, g.pos).ok_or_else(|| {
+                src.error("ego.goal", "the goal is not reachable from the ego's lane along the lane graph")
+            })?,
             None => straight_route(map, start, 300.0),
         }
     };
     let reference = route_reference(map, &route, pos);
-    Ok(Ego { state, length: e.length, width: e.width, wheelbase: e.wheelbase, desired_speed: e.desired_speed, route, reference, goal })
+    Ok(Ego {
+        state,
+        length: e.length,
+        width: e.width,
+        wheelbase: e.wheelbase,
+        desired_speed: e.desired_speed,
+        route,
+        reference,
+        goal,
+    })
 }
 
 /// Dijkstra over successors (cost: lane length) and same-direction lane changes (cost 20 m).
@@ -554,9 +619,10 @@ fn shortest_route(map: &Map, start: usize, goal: Vec2) -> Option<Vec<usize>> {
             return Some(route);
         }
         let l = &map.lanes[i];
-        let edges = l.successors.iter().map(|&j| (j, l.centerline.length())).chain(
-            [l.left, l.right].into_iter().flatten().filter(|nb| nb.same_direction).map(|nb| (nb.lane, 20.0)),
-        );
+        let edges =
+            l.successors.iter().map(|&j| (j, l.centerline.length())).chain(
+                [l.left, l.right].into_iter().flatten().filter(|nb| nb.same_direction).map(|nb| (nb.lane, 20.0)),
+            );
         for (j, c) in edges {
             if d + c < dist[j] {
                 dist[j] = d + c;
@@ -576,8 +642,14 @@ fn straight_route(map: &Map, start: usize, length: f64) -> Vec<usize> {
         let l = &map.lanes[*route.last().unwrap()];
         let end_yaw = l.centerline.heading_at(l.centerline.length());
         let next = l.successors.iter().copied().filter(|j| !route.contains(j)).min_by(|&a, &b| {
-            let da = crate::geometry::wrap_angle(map.lanes[a].centerline.heading_at(map.lanes[a].centerline.length()) - end_yaw).abs();
-            let db = crate::geometry::wrap_angle(map.lanes[b].centerline.heading_at(map.lanes[b].centerline.length()) - end_yaw).abs();
+            let da = crate::geometry::wrap_angle(
+                map.lanes[a].centerline.heading_at(map.lanes[a].centerline.length()) - end_yaw,
+            )
+            .abs();
+            let db = crate::geometry::wrap_angle(
+                map.lanes[b].centerline.heading_at(map.lanes[b].centerline.length()) - end_yaw,
+            )
+            .abs();
             da.total_cmp(&db).then(a.cmp(&b))
         });
         match next {

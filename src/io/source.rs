@@ -40,8 +40,8 @@ impl Source {
     /// Reads and parses a file.
     pub fn load<T: DeserializeOwned>(path: &std::path::Path) -> Result<(T, Source), InputError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(&file, "", format!("cannot read file: {e}")))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(&file, "", format!("cannot read file: {e}")))?;
         Self::parse(&file, &text)
     }
 

@@ -9,7 +9,13 @@ use crate::predict::Prediction;
 use crate::scene::Scenario;
 
 /// Renders the field picture as SVG text.
-pub fn render(scenario: &Scenario, predictions: &[Prediction], layers: &Layers, t: f64, title: &str) -> anyhow::Result<String> {
+pub fn render(
+    scenario: &Scenario,
+    predictions: &[Prediction],
+    layers: &Layers,
+    t: f64,
+    title: &str,
+) -> anyhow::Result<String> {
     let grid = layers.grid;
     let extent = grid.extent();
     let (w, h) = view_size(&extent, 900.0);

@@ -79,7 +79,11 @@ pub fn draw_heatmap(chart: &mut MapChart<'_, '_>, grid: &Grid, values: &[f64], v
 }
 
 /// A vertical colour bar for values 0..vmax on the square-root scale of [`color_scale`].
-pub fn draw_colorbar(area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, vmax: f64, label: &str) -> anyhow::Result<()> {
+pub fn draw_colorbar(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    vmax: f64,
+    label: &str,
+) -> anyhow::Result<()> {
     let mut chart = ChartBuilder::on(area)
         .margin_top(20)
         .margin_bottom(45)
@@ -133,7 +137,10 @@ pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, grid: &Grid, inside: &[
         let n = crate::geometry::left_normal(t);
         let (a, b) = (tip - t * 1.2 + n * 0.7, tip - t * 1.2 - n * 0.7);
         chart
-            .draw_series(std::iter::once(PathElement::new(vec![(a.x, a.y), (tip.x, tip.y), (b.x, b.y)], WHITE.mix(0.6).stroke_width(1))))
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(a.x, a.y), (tip.x, tip.y), (b.x, b.y)],
+                WHITE.mix(0.6).stroke_width(1),
+            )))
             .map_err(pe)?;
     }
     for cw in &map.crosswalks {
@@ -160,7 +167,9 @@ pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, grid: &Grid, inside: &[
             }
         }
     }
-    chart.draw_series(edges.into_iter().map(|e| PathElement::new(e, RGBColor(0, 230, 255).stroke_width(2)))).map_err(pe)?;
+    chart
+        .draw_series(edges.into_iter().map(|e| PathElement::new(e, RGBColor(0, 230, 255).stroke_width(2))))
+        .map_err(pe)?;
     Ok(())
 }
 
@@ -182,7 +191,12 @@ fn closed(corners: &[Vec2]) -> Vec<(f64, f64)> {
 }
 
 /// Draws predicted modes (line opacity by probability) and the agents' footprints at time `t`.
-pub fn draw_agents(chart: &mut MapChart<'_, '_>, agents: &[Agent], predictions: &[Prediction], t: f64) -> anyhow::Result<()> {
+pub fn draw_agents(
+    chart: &mut MapChart<'_, '_>,
+    agents: &[Agent],
+    predictions: &[Prediction],
+    t: f64,
+) -> anyhow::Result<()> {
     for pr in predictions {
         let color = class_color(agents[pr.agent].class);
         for m in &pr.modes {
@@ -192,13 +206,17 @@ pub fn draw_agents(chart: &mut MapChart<'_, '_>, agents: &[Agent], predictions: 
         }
     }
     for a in agents {
-        let Some(s) = a.track.state_at(t) else { continue };
+        let Some(s) = a.track.state_at(t) else {
+            continue;
+        };
         let color = class_color(a.class);
         let fp = a.footprint(&s);
         chart.draw_series(std::iter::once(Polygon::new(closed(&fp), color.mix(0.35).filled()))).map_err(pe)?;
         chart.draw_series(std::iter::once(PathElement::new(closed(&fp), color.stroke_width(2)))).map_err(pe)?;
         let label = (s.pos.x + a.length.max(a.width) / 2.0 + 0.3, s.pos.y + a.width.max(1.0));
-        chart.draw_series(std::iter::once(Text::new(a.id.clone(), label, ("sans-serif", 12).into_font().color(&WHITE)))).map_err(pe)?;
+        chart
+            .draw_series(std::iter::once(Text::new(a.id.clone(), label, ("sans-serif", 12).into_font().color(&WHITE))))
+            .map_err(pe)?;
     }
     Ok(())
 }
@@ -213,7 +231,11 @@ pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
     chart.draw_series(std::iter::once(Polygon::new(closed(&fp), green.mix(0.5).filled()))).map_err(pe)?;
     chart.draw_series(std::iter::once(PathElement::new(closed(&fp), green.stroke_width(2)))).map_err(pe)?;
     chart
-        .draw_series(std::iter::once(Text::new("ego".to_string(), (s.x + ego.length / 2.0 + 0.3, s.y + 1.5), ("sans-serif", 12).into_font().color(&green))))
+        .draw_series(std::iter::once(Text::new(
+            "ego".to_string(),
+            (s.x + ego.length / 2.0 + 0.3, s.y + 1.5),
+            ("sans-serif", 12).into_font().color(&green),
+        )))
         .map_err(pe)?;
     Ok(())
 }

@@ -45,19 +45,26 @@ struct RawFile {
     agents: BTreeMap<String, RawAgent>,
 }
 
+/// One agent's modes from a file: normalised probabilities and world-frame trajectories.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileAgent {
+    pub probabilities: Vec<f64>,
+    pub trajectories: Vec<Vec<[f64; 2]>>,
+}
+
 /// Predictions read from a file, validated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilePredictions {
     pub t0: f64,
     pub dt: f64,
-    /// Per agent id: (probabilities, trajectories of world points).
-    pub agents: BTreeMap<String, (Vec<f64>, Vec<Vec<[f64; 2]>>)>,
+    pub agents: BTreeMap<String, FileAgent>,
 }
 
 impl FilePredictions {
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| InputError::new(&file, "", format!("cannot read file: {e}")))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(&file, "", format!("cannot read file: {e}")))?;
         Self::parse(&file, &text)
     }
 
@@ -84,13 +91,18 @@ impl FilePredictions {
             if a.probabilities.len() != a.trajectories.len() {
                 return Err(err(format!("{base}.probabilities"), "expected one probability per trajectory"));
             }
-            if a.probabilities.iter().any(|&p| !(p >= 0.0 && p.is_finite())) || a.probabilities.iter().sum::<f64>() <= 0.0 {
+            if a.probabilities.iter().any(|&p| !(p >= 0.0 && p.is_finite()))
+                || a.probabilities.iter().sum::<f64>() <= 0.0
+            {
                 return Err(err(format!("{base}.probabilities"), "expected finite weights >= 0 with a positive sum"));
             }
             let steps = a.trajectories[0].len();
             for (k, tr) in a.trajectories.iter().enumerate() {
                 if tr.is_empty() || tr.len() != steps {
-                    return Err(err(format!("{base}.trajectories[{k}]"), "expected every mode to have the same, non-zero number of steps"));
+                    return Err(err(
+                        format!("{base}.trajectories[{k}]"),
+                        "expected every mode to have the same, non-zero number of steps",
+                    ));
                 }
                 if tr.iter().flatten().any(|c| !c.is_finite()) {
                     return Err(err(format!("{base}.trajectories[{k}]"), "expected finite coordinates"));
@@ -102,7 +114,8 @@ impl FilePredictions {
                 }
             }
             let total: f64 = a.probabilities.iter().sum();
-            agents.insert(id, (a.probabilities.iter().map(|p| p / total).collect(), a.trajectories));
+            let probabilities = a.probabilities.iter().map(|p| p / total).collect();
+            agents.insert(id, FileAgent { probabilities, trajectories: a.trajectories });
         }
         Ok(Self { t0: raw.t0, dt: raw.dt, agents })
     }
@@ -113,10 +126,11 @@ impl FilePredictions {
         if (ctx.t0 - self.t0).abs() > 1e-6 {
             return None;
         }
-        let (probs, trajs) = self.agents.get(id)?;
-        let modes = probs
+        let a = self.agents.get(id)?;
+        let modes = a
+            .probabilities
             .iter()
-            .zip(trajs)
+            .zip(&a.trajectories)
             .map(|(&p, tr)| {
                 let mut points = vec![ModePoint { t: 0.0, pos: now.pos, v: now.v }];
                 for (k, xy) in tr.iter().enumerate() {

@@ -66,8 +66,13 @@ impl LaneGraph {
             let pr = lane.centerline.project(s.pos);
             let len = lane.centerline.length();
             let dyaw = wrap_angle(lane.centerline.heading_at(pr.s) - s.yaw);
-            let within_span = pr.s > 1e-6 || (s.pos - lane.centerline.first()).dot(&lane.centerline.tangent_at(0.0)) >= 0.0;
-            if pr.d.abs() > lane.width / 2.0 + p.lateral_margin || dyaw.abs() > p.max_heading_error || pr.s >= len - 1e-6 || !within_span {
+            let within_span =
+                pr.s > 1e-6 || (s.pos - lane.centerline.first()).dot(&lane.centerline.tangent_at(0.0)) >= 0.0;
+            if pr.d.abs() > lane.width / 2.0 + p.lateral_margin
+                || dyaw.abs() > p.max_heading_error
+                || pr.s >= len - 1e-6
+                || !within_span
+            {
                 continue;
             }
             let fit = (-0.5 * (pr.d / p.lateral_scale).powi(2) - 0.5 * (dyaw / p.heading_scale).powi(2)).exp();
@@ -81,7 +86,9 @@ impl LaneGraph {
             }
             // Change into a same-direction neighbour; lateral speed toward it raises the odds.
             for (nb, sign) in [(lane.left, 1.0), (lane.right, -1.0)] {
-                let Some(nb) = nb.filter(|n| n.same_direction) else { continue };
+                let Some(nb) = nb.filter(|n| n.same_direction) else {
+                    continue;
+                };
                 let target = &ctx.map.lanes[nb.lane];
                 let tp = target.centerline.project(s.pos);
                 if tp.s >= target.centerline.length() - 1e-6 {
@@ -90,7 +97,13 @@ impl LaneGraph {
                 let odds = p.lane_change_prior * 2f64.powf(sign * v_lat / p.lateral_speed_scale);
                 for (seq, w) in sequences(ctx.map, nb.lane, tp.s, need) {
                     if let Some(line) = concat(ctx.map, &seq) {
-                        out.push(PathHypothesis { line, s0: tp.s, d0: tp.d, blend: p.lane_change_time, weight: fit * odds * w });
+                        out.push(PathHypothesis {
+                            line,
+                            s0: tp.s,
+                            d0: tp.d,
+                            blend: p.lane_change_time,
+                            weight: fit * odds * w,
+                        });
                     }
                 }
             }
@@ -119,7 +132,9 @@ impl Predictor for LaneGraph {
     }
 
     fn predict(&self, ctx: &Context<'_>, agent: &Agent) -> Vec<Mode> {
-        let Some(k) = Kinematics::estimate(agent, ctx.t0, ctx.params.history) else { return vec![] };
+        let Some(k) = Kinematics::estimate(agent, ctx.t0, ctx.params.history) else {
+            return vec![];
+        };
         let hyps = self.hypotheses(ctx, &k);
         if hyps.is_empty() {
             return Physics::all().predict(ctx, agent);
@@ -134,11 +149,17 @@ impl Predictor for LaneGraph {
                 if pw <= 0.0 || (v0 < 0.1 && acc < 0.0) {
                     continue; // braking from standstill is the same path as keeping
                 }
-                modes.push(Mode { probability: h.weight * pw / total_w, points: sample(h, v0, acc, v_max, ctx.steps(), p.dt) });
+                modes.push(Mode {
+                    probability: h.weight * pw / total_w,
+                    points: sample(h, v0, acc, v_max, ctx.steps(), p.dt),
+                });
             }
         }
         if modes.iter().all(|m| m.probability <= 0.0) {
-            return vec![Mode { probability: 1.0, points: physics::rollout(physics::Model::Cv, &k, ctx.steps(), p.dt) }];
+            return vec![Mode {
+                probability: 1.0,
+                points: physics::rollout(physics::Model::Cv, &k, ctx.steps(), p.dt),
+            }];
         }
         top_k(modes, p.modes)
     }

@@ -73,7 +73,11 @@ impl Kinematics {
         let t_past = (t0 - history).max(agent.track.start());
         let dt = t0 - t_past;
         if dt < 1e-6 || agent.track.states.len() == 1 {
-            return Some(Kinematics { state: now, acc: if agent.track.states.len() == 1 { 0.0 } else { now.acc }, yaw_rate: 0.0 });
+            return Some(Kinematics {
+                state: now,
+                acc: if agent.track.states.len() == 1 { 0.0 } else { now.acc },
+                yaw_rate: 0.0,
+            });
         }
         let past = agent.track.state_at(t_past)?;
         Some(Kinematics {
@@ -106,7 +110,13 @@ pub fn builtin(kind: PredictorKind) -> Box<dyn Predictor + Send + Sync> {
 
 /// Predicts every agent present at `t0`: motorized agents with `params.motorized`, VRUs with
 /// `params.vru`; an external prediction file, when given, takes precedence for the agents it lists.
-pub fn predict_all(map: &Map, agents: &[Agent], t0: f64, params: &PredictionParams, file: Option<&FilePredictions>) -> Vec<Prediction> {
+pub fn predict_all(
+    map: &Map,
+    agents: &[Agent],
+    t0: f64,
+    params: &PredictionParams,
+    file: Option<&FilePredictions>,
+) -> Vec<Prediction> {
     let ctx = Context { map, t0, params };
     let (mot, vru) = (builtin(params.motorized), builtin(params.vru));
     agents
@@ -121,7 +131,7 @@ pub fn predict_all(map: &Map, agents: &[Agent], t0: f64, params: &PredictionPara
                     (p.name().to_string(), p.predict(&ctx, a))
                 }
             };
-            (!modes.is_empty()).then(|| Prediction { agent: i, state, source, modes })
+            (!modes.is_empty()).then_some(Prediction { agent: i, state, source, modes })
         })
         .collect()
 }

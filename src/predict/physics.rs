@@ -65,9 +65,14 @@ impl Predictor for Physics {
     }
 
     fn predict(&self, ctx: &Context<'_>, agent: &Agent) -> Vec<Mode> {
-        let Some(k) = Kinematics::estimate(agent, ctx.t0, ctx.params.history) else { return vec![] };
+        let Some(k) = Kinematics::estimate(agent, ctx.t0, ctx.params.history) else {
+            return vec![];
+        };
         let p = 1.0 / self.models.len() as f64;
-        self.models.iter().map(|&m| Mode { probability: p, points: rollout(m, &k, ctx.steps(), ctx.params.dt) }).collect()
+        self.models
+            .iter()
+            .map(|&m| Mode { probability: p, points: rollout(m, &k, ctx.steps(), ctx.params.dt) })
+            .collect()
     }
 }
 

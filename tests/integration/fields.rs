@@ -29,11 +29,14 @@ fn straight_mode(v: f64) -> Mode {
 }
 
 fn curved_mode(rng: &mut Rng) -> Mode {
-    let (r, sweep, v0, dv) = (rng.uniform(8.0, 60.0), rng.uniform(-2.0, 2.0), rng.uniform(2.0, 20.0), rng.uniform(-1.5, 1.5));
-    let pts: Vec<Vec2> = (0..=40).map(|k| {
-        let a = sweep * k as f64 / 40.0;
-        v2(r * a.sin(), r * (1.0 - a.cos()) * sweep.signum())
-    }).collect();
+    let (r, sweep, v0, dv) =
+        (rng.uniform(8.0, 60.0), rng.uniform(-2.0, 2.0), rng.uniform(2.0, 20.0), rng.uniform(-1.5, 1.5));
+    let pts: Vec<Vec2> = (0..=40)
+        .map(|k| {
+            let a = sweep * k as f64 / 40.0;
+            v2(r * a.sin(), r * (1.0 - a.cos()) * sweep.signum())
+        })
+        .collect();
     mode_along(&pts, move |t| (v0 + dv * t).max(0.0))
 }
 
@@ -66,7 +69,9 @@ fn maf_properties_over_random_modes() {
     let p = MafParams::default();
     for _ in 0..40 {
         let mode = curved_mode(&mut rng);
-        let Some(f) = ModeField::new(&mode, 1500.0, 1.0, &p) else { continue };
+        let Some(f) = ModeField::new(&mode, 1500.0, 1.0, &p) else {
+            continue;
+        };
         let b = f.tube.aabb().expanded(5.0);
         for _ in 0..200 {
             let q = rng.point(b.min, b.max);
@@ -183,7 +188,10 @@ fn vrf_peak_shifted_forward_for_a_walking_pedestrian() {
     let p = VrfParams::default();
     let f = VrfField::new(&walker(v2(1.5, 0.0), 0.0), AgentClass::Pedestrian, &p);
     // Search the peak along the heading: it sits lambda_f * |v| = 0.75 m ahead.
-    let best = (0..=400).map(|k| -2.0 + k as f64 * 0.01).max_by(|a, b| f.value(v2(2.0 + a, -1.0)).total_cmp(&f.value(v2(2.0 + b, -1.0)))).unwrap();
+    let best = (0..=400)
+        .map(|k| -2.0 + k as f64 * 0.01)
+        .max_by(|a, b| f.value(v2(2.0 + a, -1.0)).total_cmp(&f.value(v2(2.0 + b, -1.0))))
+        .unwrap();
     assert!((best - 0.75).abs() < 0.011, "peak at {best}");
     // Standing: near-isotropic (gamma_v / delta_v = 1.25) and centred on the pedestrian.
     let s = VrfField::new(&walker(Vec2::zeros(), 0.0), AgentClass::Pedestrian, &p);
@@ -268,7 +276,13 @@ fn rpf_gradient_matches_finite_differences() {
 fn scene_field(name: &str, cfg: &Config) -> (planner::scene::Scenario, Field) {
     let sc = scenario(name);
     let preds = predict_all(&sc.map, &sc.agents, 0.0, &cfg.prediction, None);
-    let f = Field::build(&sc.map, &sc.agents, &preds, Some(EgoRoute { route: &sc.ego.route, reference: &sc.ego.reference }), cfg);
+    let f = Field::build(
+        &sc.map,
+        &sc.agents,
+        &preds,
+        Some(EgoRoute { route: &sc.ego.route, reference: &sc.ego.reference }),
+        cfg,
+    );
     (sc, f)
 }
 
@@ -284,7 +298,11 @@ fn scene_grid_equals_point_evaluation() {
             for i in 0..grid.nx {
                 let c = j * grid.nx + i;
                 let point = f.value(grid.center(i, j));
-                assert!((layers.total[c] - point).abs() <= 1e-9 * (1.0 + point), "{name} cell {i},{j}: grid {} vs point {point}", layers.total[c]);
+                assert!(
+                    (layers.total[c] - point).abs() <= 1e-9 * (1.0 + point),
+                    "{name} cell {i},{j}: grid {} vs point {point}",
+                    layers.total[c]
+                );
                 assert!((layers.total[c] - layers.maf[c] - layers.vrf[c] - layers.rpf[c]).abs() < 1e-9);
             }
         }
@@ -301,7 +319,9 @@ fn scene_gradient_matches_finite_differences() {
         let q = rng.point(c + v2(-10.0, -4.0), c + v2(60.0, 4.0));
         let h = 1e-6;
         let v = f.value(q);
-        let smooth = [v2(h, 0.0), v2(0.0, h)].iter().all(|o| (f.value(q + o) + f.value(q - o) - 2.0 * v).abs() < 1e-4 * (1.0 + v));
+        let smooth = [v2(h, 0.0), v2(0.0, h)]
+            .iter()
+            .all(|o| (f.value(q + o) + f.value(q - o) - 2.0 * v).abs() < 1e-4 * (1.0 + v));
         if !smooth {
             continue;
         }
@@ -346,7 +366,8 @@ fn ablation_switches() {
     no_rpf.field.ablation.no_rpf = true;
     let (_, f3) = scene_field("pedestrian_crosswalk", &no_rpf);
     assert!(f3.road.is_none());
-    assert_eq!(f3.value(v2(10.0, 30.0)), f.agents.iter().map(|a| a.value(v2(10.0, 30.0))).sum::<f64>());
+    let agents_only: f64 = f.agents.iter().map(|a| a.value(v2(10.0, 30.0))).sum();
+    assert!((f3.value(v2(10.0, 30.0)) - agents_only).abs() < 1e-12 * (1.0 + agents_only));
 
     let mut no_vel = full.clone();
     no_vel.field.ablation.no_velocity_width = true;

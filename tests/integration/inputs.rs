@@ -101,7 +101,10 @@ fn degenerate_polyline_is_rejected() {
 
 #[test]
 fn duplicate_ids_are_rejected() {
-    let dup = GOOD.replace("[ego]", "[[agents]]\nid = \"car1\"\nclass = \"truck\"\ntrack = [ { t = 0.0, x = 50.0, y = 0.0, yaw = 0.0 } ]\n\n[ego]");
+    let dup = GOOD.replace(
+        "[ego]",
+        "[[agents]]\nid = \"car1\"\nclass = \"truck\"\ntrack = [ { t = 0.0, x = 50.0, y = 0.0, yaw = 0.0 } ]\n\n[ego]",
+    );
     let m = scenario::parse("bad.toml", &dup).unwrap_err().to_string();
     assert_names(&m, 15, "agents[1].id");
     assert!(m.contains("duplicate"));

@@ -132,10 +132,19 @@ fn file_predictor_reads_the_documented_format() {
 #[test]
 fn file_predictor_rejects_bad_files() {
     let cases = [
-        (r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]]], "probabilities": [1, 2]}}}"#, "agents.a.probabilities"),
+        (
+            r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]]], "probabilities": [1, 2]}}}"#,
+            "agents.a.probabilities",
+        ),
         (r#"{"t0": 0, "dt": -1, "agents": {}}"#, "dt"),
-        (r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]], [[0,0],[1,1]]], "probabilities": [1, 1]}}}"#, "agents.a.trajectories[1]"),
-        (r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]]], "probabilities": [-1]}}}"#, "agents.a.probabilities"),
+        (
+            r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]], [[0,0],[1,1]]], "probabilities": [1, 1]}}}"#,
+            "agents.a.trajectories[1]",
+        ),
+        (
+            r#"{"t0": 0, "dt": 0.1, "agents": {"a": {"trajectories": [[[0,0]]], "probabilities": [-1]}}}"#,
+            "agents.a.probabilities",
+        ),
     ];
     for (text, field) in cases {
         let e = FilePredictions::parse("p.json", text).unwrap_err();
