@@ -17,6 +17,8 @@ pub struct Config {
     pub field: FieldParams,
     pub prediction: PredictionParams,
     pub grid: GridParams,
+    pub vehicle: VehicleParams,
+    pub plan: PlanParams,
 }
 
 /// A value per agent class.
@@ -323,6 +325,135 @@ impl Default for GridParams {
     }
 }
 
+/// Limits of the ego vehicle (its size and wheelbase come from the scenario).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleParams {
+    /// Speed limits [m/s]. Default 0 and 20 (no reversing).
+    pub min_speed: f64,
+    pub max_speed: f64,
+    /// Acceleration limits [m/s^2]. Default -6 (hard braking) and 2.5.
+    pub min_accel: f64,
+    pub max_accel: f64,
+    /// Steering-angle bound [rad]. Default 0.6.
+    pub max_steer: f64,
+    /// Steering-rate bound [rad/s]. Default 0.6.
+    pub max_steer_rate: f64,
+    /// Lateral acceleration used to cap the desired speed on curves [m/s^2]. Default 2.5.
+    pub comfort_lat_accel: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            min_speed: 0.0,
+            max_speed: 20.0,
+            min_accel: -6.0,
+            max_accel: 2.5,
+            max_steer: 0.6,
+            max_steer_rate: 0.6,
+            comfort_lat_accel: 2.5,
+        }
+    }
+}
+
+/// How the field is sampled over the ego footprint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FootprintAggregation {
+    /// Log-sum-exp over the sample points (default).
+    SmoothMax,
+    /// Mean over the sample points.
+    Average,
+}
+
+/// The risk-aware MPC: horizon, cost weights, trust region and budgets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanParams {
+    /// Horizon steps N [-]. Default 50.
+    pub steps: usize,
+    /// Step [s]. Default 0.1 (5 s horizon).
+    pub dt: f64,
+    /// Weight alpha of the footprint risk per step [1/risk]. Default 0.02.
+    pub w_risk: f64,
+    /// Weights beta of the input effort: acceleration [s^4/m^2], steering rate [s^2/rad^2]. Default 0.05, 2.0.
+    pub w_accel: f64,
+    pub w_steer_rate: f64,
+    /// Weights gamma of input changes between steps (same units). Default 0.2, 5.0.
+    pub w_jerk: f64,
+    pub w_steer_rate_change: f64,
+    /// Route tracking: lateral offset [1/m^2], heading [1/rad^2], speed [s^2/m^2]. Default 0.5, 2.0, 0.3.
+    pub w_lateral: f64,
+    pub w_heading: f64,
+    pub w_speed: f64,
+    /// Steering angle, to keep it centred [1/rad^2]. Default 1.0.
+    pub w_steer: f64,
+    /// Terminal weights are the tracking weights times this [-]. Default 5.
+    pub terminal_factor: f64,
+    /// Linear and quadratic penalties on soft-constraint slack [per unit, per unit^2]. Default 200, 50.
+    pub slack_linear: f64,
+    pub slack_quadratic: f64,
+    /// Footprint sampling: points along the length and across the width [-]. Default 5 and 3.
+    pub footprint_samples_long: usize,
+    pub footprint_samples_lat: usize,
+    /// How the samples are combined. Default smooth_max.
+    pub footprint_aggregation: FootprintAggregation,
+    /// Sharpness of the smooth max [1/risk]. Default 0.05.
+    pub smooth_max_sharpness: f64,
+    /// Margin kept from the drivable-area edge [m]. Default 0.2.
+    pub road_margin: f64,
+    /// Initial trust-region radii on acceleration [m/s^2] and steering rate [rad/s]. Default 3.0, 0.4.
+    pub trust_accel: f64,
+    pub trust_steer_rate: f64,
+    /// SCP stops after this many iterations [-]. Default 6.
+    pub max_iterations: usize,
+    /// ... or when the relative cost decrease falls below this [-]. Default 1e-2.
+    pub tolerance: f64,
+    /// ... or after this much wall-clock time [ms]. Default 50.
+    pub time_budget_ms: f64,
+    /// Failed QPs tolerated (each shrinks the trust region) before the braking fallback [-]. Default 3.
+    pub max_failures: usize,
+    /// Interior-point iterations allowed per QP; a QP that needs more counts as failed [-]. Default 100.
+    pub qp_max_iterations: u32,
+    /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
+    pub fallback_decel: f64,
+}
+
+impl Default for PlanParams {
+    fn default() -> Self {
+        Self {
+            steps: 50,
+            dt: 0.1,
+            w_risk: 0.02,
+            w_accel: 0.05,
+            w_steer_rate: 2.0,
+            w_jerk: 0.2,
+            w_steer_rate_change: 5.0,
+            w_lateral: 0.5,
+            w_heading: 2.0,
+            w_speed: 0.3,
+            w_steer: 1.0,
+            terminal_factor: 5.0,
+            slack_linear: 200.0,
+            slack_quadratic: 50.0,
+            footprint_samples_long: 5,
+            footprint_samples_lat: 3,
+            footprint_aggregation: FootprintAggregation::SmoothMax,
+            smooth_max_sharpness: 0.05,
+            road_margin: 0.2,
+            trust_accel: 3.0,
+            trust_steer_rate: 0.4,
+            max_iterations: 6,
+            tolerance: 1e-2,
+            time_budget_ms: 50.0,
+            max_failures: 3,
+            qp_max_iterations: 100,
+            fallback_decel: 4.0,
+        }
+    }
+}
+
 impl Config {
     /// Loads a config file: missing keys take their defaults, unknown keys and bad values are errors.
     pub fn load(path: &std::path::Path) -> Result<Config, InputError> {
@@ -425,6 +556,64 @@ impl Config {
                     ),
                 ));
             }
+        }
+        let v = &self.vehicle;
+        let pl = &self.plan;
+        for (name, x) in [
+            ("vehicle.max_speed", v.max_speed),
+            ("vehicle.max_accel", v.max_accel),
+            ("vehicle.max_steer", v.max_steer),
+            ("vehicle.max_steer_rate", v.max_steer_rate),
+            ("vehicle.comfort_lat_accel", v.comfort_lat_accel),
+            ("plan.dt", pl.dt),
+            ("plan.smooth_max_sharpness", pl.smooth_max_sharpness),
+            ("plan.trust_accel", pl.trust_accel),
+            ("plan.trust_steer_rate", pl.trust_steer_rate),
+            ("plan.time_budget_ms", pl.time_budget_ms),
+            ("plan.fallback_decel", pl.fallback_decel),
+            ("plan.slack_linear", pl.slack_linear),
+            ("plan.slack_quadratic", pl.slack_quadratic),
+        ] {
+            if x <= 0.0 {
+                return Err(src.error(name, format!("expected a positive number, found {x}")));
+            }
+        }
+        for (name, x) in [
+            ("vehicle.min_speed", v.min_speed),
+            ("plan.w_risk", pl.w_risk),
+            ("plan.w_accel", pl.w_accel),
+            ("plan.w_steer_rate", pl.w_steer_rate),
+            ("plan.w_jerk", pl.w_jerk),
+            ("plan.w_steer_rate_change", pl.w_steer_rate_change),
+            ("plan.w_lateral", pl.w_lateral),
+            ("plan.w_heading", pl.w_heading),
+            ("plan.w_speed", pl.w_speed),
+            ("plan.w_steer", pl.w_steer),
+            ("plan.terminal_factor", pl.terminal_factor),
+            ("plan.road_margin", pl.road_margin),
+            ("plan.tolerance", pl.tolerance),
+        ] {
+            if x < 0.0 {
+                return Err(src.error(name, format!("expected a number >= 0, found {x}")));
+            }
+        }
+        if v.min_accel >= 0.0 {
+            return Err(src.error("vehicle.min_accel", format!("expected a negative deceleration limit, found {}", v.min_accel)));
+        }
+        if v.min_speed >= v.max_speed {
+            return Err(src.error("vehicle.min_speed", "expected min_speed < max_speed"));
+        }
+        if pl.steps == 0 {
+            return Err(src.error("plan.steps", "expected a horizon of at least 1 step"));
+        }
+        if pl.footprint_samples_long == 0 || pl.footprint_samples_lat == 0 {
+            return Err(src.error("plan.footprint_samples_long", "expected at least one sample along and across"));
+        }
+        if pl.qp_max_iterations == 0 {
+            return Err(src.error("plan.qp_max_iterations", "expected at least 1 interior-point iteration"));
+        }
+        if pl.max_iterations == 0 {
+            return Err(src.error("plan.max_iterations", "expected at least 1 iteration"));
         }
         let p = &self.prediction;
         if p.modes == 0 {

@@ -11,6 +11,7 @@ pub mod error;
 pub mod field;
 pub mod geometry;
 pub mod io;
+pub mod plan;
 pub mod plot;
 pub mod predict;
 pub mod scene;

@@ -1,6 +1,7 @@
 //! Command-line definitions (clap derive) and dispatch.
 
 mod field;
+pub mod plan;
 
 use std::path::{Path, PathBuf};
 
@@ -12,15 +13,22 @@ use planner::{Config, InputError};
 #[command(
     name = "planner",
     version,
-    about = "MC-Risk: multi-component risk fields for risk identification and motion planning"
+    about = "MC-Risk: multi-component risk fields for risk identification and motion planning",
+    long_about = "MC-Risk planner. Without a subcommand it plans (`planner --scenario x.toml --out DIR`); \
+                  with no scenario it plans the bundled intersection scenario.",
+    args_conflicts_with_subcommands = true
 )]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub plan: plan::PlanArgs,
 }
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Plan the ego trajectory with the risk-aware MPC: DIR/plan.json and DIR/plan.svg (the default).
+    Plan(plan::PlanArgs),
     /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
     Field(field::FieldArgs),
     /// Print the default configuration (every parameter with unit, default and source).
@@ -29,8 +37,10 @@ pub enum Command {
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Field(a) => field::run(&a),
-        Command::Config => {
+        None => plan::run(&cli.plan),
+        Some(Command::Plan(a)) => plan::run(&a),
+        Some(Command::Field(a)) => field::run(&a),
+        Some(Command::Config) => {
             print!("{}", planner::config::DEFAULT_TOML);
             Ok(())
         }

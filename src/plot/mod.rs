@@ -2,6 +2,7 @@
 //! heatmaps with a colour bar, agents and predicted modes. Axes always have equal scales.
 
 pub mod field;
+pub mod plan;
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;

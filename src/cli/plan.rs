@@ -1,0 +1,169 @@
+//! `planner [plan] --scenario S --out DIR`: predict, build the field, plan one trajectory with
+//! the risk-aware MPC, write `plan.json` and `plan.svg` (and the problem, on request).
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Serialize;
+
+use planner::config::Config;
+use planner::field::{EgoRoute, Field, Grid, Layers, Scratch};
+use planner::plan::footprint::Footprint;
+use planner::plan::model::Bicycle;
+use planner::plan::qp::QpSolver;
+use planner::plan::route::RouteProfile;
+use planner::plan::scp::rear_axle_state;
+use planner::plan::{plan, Plan, Problem};
+use planner::predict::{predict_all, Prediction};
+use planner::scene::Scenario;
+
+/// The scenario planned when none is given.
+pub const DEFAULT_SCENARIO: (&str, &str) =
+    ("<bundled scenarios/intersection_left_turn.toml>", include_str!("../../scenarios/intersection_left_turn.toml"));
+
+#[derive(Debug, Args, Clone, Default)]
+pub struct PlanArgs {
+    /// Scenario file (TOML); without it the bundled intersection scenario is planned.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Config file (TOML); missing keys take the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Also write the planning problem (state, route, weights, bounds, field grid) as JSON.
+    #[arg(long)]
+    pub dump_problem: Option<PathBuf>,
+}
+
+/// Everything a single plan needs, built from a scenario at time 0.
+pub struct Setup {
+    pub scenario: Scenario,
+    pub cfg: Config,
+    pub predictions: Vec<Prediction>,
+    pub field: Field,
+    pub route: RouteProfile,
+    pub footprint: Footprint,
+}
+
+impl Setup {
+    pub fn new(scenario: Scenario, cfg: Config) -> Setup {
+        let predictions = predict_all(&scenario.map, &scenario.agents, 0.0, &cfg.prediction, None);
+        let ego = &scenario.ego;
+        let field = Field::build(&scenario.map, &scenario.agents, &predictions, Some(EgoRoute { route: &ego.route, reference: &ego.reference }), &cfg);
+        field.prepare_point_queries();
+        let route = RouteProfile::new(&scenario.map, &ego.reference, cfg.vehicle.comfort_lat_accel);
+        let p = &cfg.plan;
+        let footprint = Footprint::new(ego.length, ego.width, ego.wheelbase / 2.0, p.footprint_samples_long, p.footprint_samples_lat);
+        Setup { scenario, cfg, predictions, field, route, footprint }
+    }
+
+    pub fn problem(&self) -> Problem<'_> {
+        let e = &self.scenario.ego;
+        Problem {
+            x0: rear_axle_state(e.state.x, e.state.y, e.state.yaw, e.state.v, e.state.steer, self.footprint.center_offset),
+            u_prev: Default::default(),
+            model: Bicycle { wheelbase: e.wheelbase },
+            footprint: &self.footprint,
+            route: &self.route,
+            desired_speed: e.desired_speed,
+            field: &self.field,
+            vehicle: &self.cfg.vehicle,
+            params: &self.cfg.plan,
+        }
+    }
+}
+
+pub fn load_scenario(path: Option<&Path>) -> anyhow::Result<Scenario> {
+    Ok(match path {
+        Some(p) => planner::io::scenario::load(p)?,
+        None => planner::io::scenario::parse(DEFAULT_SCENARIO.0, DEFAULT_SCENARIO.1)?,
+    })
+}
+
+#[derive(Serialize)]
+struct DumpedProblem<'a> {
+    /// Rear-axle state x, y, yaw, v, steer.
+    initial_state: [f64; 5],
+    previous_input: [f64; 2],
+    wheelbase: f64,
+    /// Footprint length, width, centre offset ahead of the rear axle, and the sample points in
+    /// the body frame.
+    footprint: [f64; 3],
+    footprint_samples: Vec<[f64; 2]>,
+    desired_speed: f64,
+    /// Reference path points, with drivable extents and speed caps every metre.
+    route: Vec<[f64; 2]>,
+    route_profile: &'a RouteProfile,
+    weights: &'a planner::config::PlanParams,
+    bounds: &'a planner::config::VehicleParams,
+    /// The risk field on the ego-centred grid, row-major from the lower-left corner.
+    field_grid: Grid,
+    field: Vec<f64>,
+}
+
+pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
+    let cfg = super::load_config(a.config.as_deref())?;
+    let scenario = load_scenario(a.scenario.as_deref())?;
+    let setup = Setup::new(scenario, cfg);
+    let problem = setup.problem();
+    let mut solver = QpSolver::new(setup.cfg.plan.qp_max_iterations);
+    let result = plan(&problem, None, &mut solver);
+    super::ensure_dir(&a.out)?;
+    let grid = Grid::centred(setup.scenario.ego.state.pos(), setup.cfg.grid.size_x, setup.cfg.grid.size_y, setup.cfg.grid.resolution);
+    let mut layers = Layers::new(grid);
+    setup.field.rasterize(&mut layers, &mut Scratch::default());
+    if let Some(path) = &a.dump_problem {
+        let x0 = problem.x0;
+        let dump = DumpedProblem {
+            initial_state: [x0[0], x0[1], x0[2], x0[3], x0[4]],
+            previous_input: [problem.u_prev[0], problem.u_prev[1]],
+            wheelbase: problem.model.wheelbase,
+            footprint: [setup.footprint.length, setup.footprint.width, setup.footprint.center_offset],
+            footprint_samples: setup.footprint.samples.iter().map(|p| [p.x, p.y]).collect(),
+            desired_speed: problem.desired_speed,
+            route: setup.scenario.ego.reference.points().iter().map(|p| [p.x, p.y]).collect(),
+            route_profile: &setup.route,
+            weights: &setup.cfg.plan,
+            bounds: &setup.cfg.vehicle,
+            field_grid: grid,
+            field: layers.total.clone(),
+        };
+        super::write(path, &serde_json::to_string(&dump)?)?;
+    }
+    let baseline = plan_baseline(&setup);
+    let svg = planner::plot::plan::render(&setup.scenario, &setup.predictions, &layers, &setup.footprint, &result, setup.cfg.plan.dt)?;
+    super::write(&a.out.join("plan.svg"), &svg)?;
+    let report = PlanReport { scenario: &setup.scenario.name, plan: &result, baseline_peak_risk: baseline };
+    super::write(&a.out.join("plan.json"), &serde_json::to_string_pretty(&report)?)?;
+    println!(
+        "{}: {:?} after {} SCP iterations ({} QP solves) in {:.1} ms; peak footprint risk {:.1} (route follower: {:.1})",
+        setup.scenario.name,
+        result.status,
+        result.iterations,
+        result.qp_solves,
+        result.solve_ms,
+        result.peak_risk.iter().cloned().fold(0.0, f64::max),
+        baseline
+    );
+    println!("wrote {} and {}", a.out.join("plan.json").display(), a.out.join("plan.svg").display());
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct PlanReport<'a> {
+    scenario: &'a str,
+    #[serde(flatten)]
+    plan: &'a Plan,
+    /// Peak footprint risk of simply following the route at the desired speed, for comparison.
+    baseline_peak_risk: f64,
+}
+
+/// Peak footprint risk of the route follower at the desired speed.
+pub fn plan_baseline(setup: &Setup) -> f64 {
+    let problem = setup.problem();
+    let us = problem.follow_route(false);
+    let xs = problem.model.rollout(&problem.x0, &us, setup.cfg.plan.dt);
+    xs.iter().map(|x| setup.footprint.peak(&setup.field, x[0], x[1], x[2])).fold(0.0, f64::max)
+}

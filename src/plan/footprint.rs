@@ -1,0 +1,133 @@
+//! The ego footprint polygon (parry2d) and the field sampled over it: a smooth max
+//! (log-mean-exp, so a uniform field gives its own value) or an area average over points inside the footprint, with its gradient and a
+//! positive semi-definite curvature model with respect to the pose (x, y, yaw) of the rear axle.
+
+use nalgebra::{Matrix3, Vector3};
+use parry2d_f64::math::Vector as PVec;
+use parry2d_f64::query::PointQuery;
+use parry2d_f64::shape::ConvexPolygon;
+
+use crate::config::FootprintAggregation;
+use crate::field::Field;
+use crate::geometry::{heading, left_normal, v2, Vec2};
+
+/// Sample points of the footprint in the body frame (origin at the rear axle, x forward).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Footprint {
+    pub length: f64,
+    pub width: f64,
+    /// Distance from the rear axle forward to the footprint centre [m].
+    pub center_offset: f64,
+    pub samples: Vec<Vec2>,
+}
+
+/// The footprint risk at one pose with its derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootprintRisk {
+    /// The aggregated value R_hat.
+    pub value: f64,
+    /// The largest sampled value.
+    pub peak: f64,
+    /// d R_hat / d (x, y, yaw).
+    pub grad: Vector3<f64>,
+    /// A PSD model of the second derivative.
+    pub hess: Matrix3<f64>,
+}
+
+impl Footprint {
+    /// A rectangle `length` x `width` centred `center_offset` ahead of the rear axle, sampled on
+    /// an `n_long` x `n_lat` grid of points inside it (cell centres, tested with parry2d).
+    pub fn new(length: f64, width: f64, center_offset: f64, n_long: usize, n_lat: usize) -> Footprint {
+        let (hl, hw) = (length / 2.0, width / 2.0);
+        let corners = [PVec::new(hl, -hw), PVec::new(hl, hw), PVec::new(-hl, hw), PVec::new(-hl, -hw)];
+        let polygon = ConvexPolygon::from_convex_hull(&corners).expect("a rectangle is convex");
+        let mut samples = Vec::with_capacity(n_long * n_lat);
+        for i in 0..n_long {
+            for j in 0..n_lat {
+                let p = PVec::new(-hl + length * (i as f64 + 0.5) / n_long as f64, -hw + width * (j as f64 + 0.5) / n_lat as f64);
+                if polygon.contains_local_point(p) {
+                    samples.push(v2(p.x + center_offset, p.y));
+                }
+            }
+        }
+        Footprint { length, width, center_offset, samples }
+    }
+
+    /// World corners at pose (x, y, yaw) of the rear axle.
+    pub fn corners(&self, x: f64, y: f64, yaw: f64) -> [Vec2; 4] {
+        let c = v2(x, y) + heading(yaw) * self.center_offset;
+        crate::geometry::box_corners(c, yaw, self.length, self.width)
+    }
+
+    /// The footprint centre at pose (x, y, yaw).
+    pub fn center(&self, x: f64, y: f64, yaw: f64) -> Vec2 {
+        v2(x, y) + heading(yaw) * self.center_offset
+    }
+
+    /// Field values at the samples (for reporting).
+    pub fn peak(&self, field: &Field, x: f64, y: f64, yaw: f64) -> f64 {
+        let (h, n) = (heading(yaw), left_normal(heading(yaw)));
+        self.samples.iter().map(|b| field.value(v2(x, y) + h * b.x + n * b.y)).fold(0.0, f64::max)
+    }
+
+    /// R_hat at pose (x, y, yaw) with gradient and PSD curvature.
+    pub fn risk(&self, field: &Field, x: f64, y: f64, yaw: f64, agg: FootprintAggregation, sharpness: f64) -> FootprintRisk {
+        let (h, n) = (heading(yaw), left_normal(heading(yaw)));
+        let n_s = self.samples.len();
+        // Per sample: value, gradient in the pose (dp/dyaw = b.x n - b.y h).
+        let mut vals = Vec::with_capacity(n_s);
+        let mut grads = Vec::with_capacity(n_s);
+        for b in &self.samples {
+            let p = v2(x, y) + h * b.x + n * b.y;
+            let (v, g) = field.value_grad(p);
+            let dp_dyaw = n * b.x - h * b.y;
+            vals.push(v);
+            grads.push(Vector3::new(g.x, g.y, g.dot(&dp_dyaw)));
+        }
+        let peak = vals.iter().copied().fold(0.0, f64::max);
+        // Weights: softmax for the smooth max, uniform for the average.
+        let weights: Vec<f64> = match agg {
+            FootprintAggregation::Average => vec![1.0 / n_s as f64; n_s],
+            FootprintAggregation::SmoothMax => {
+                let e: Vec<f64> = vals.iter().map(|v| (sharpness * (v - peak)).exp()).collect();
+                let sum: f64 = e.iter().sum();
+                e.iter().map(|x| x / sum).collect()
+            }
+        };
+        let value = match agg {
+            FootprintAggregation::Average => vals.iter().sum::<f64>() / n_s as f64,
+            // Log-mean-exp: between the mean and the max, equal to both for a uniform field.
+            FootprintAggregation::SmoothMax => {
+                peak + (vals.iter().map(|v| (sharpness * (v - peak)).exp()).sum::<f64>() / n_s as f64).ln() / sharpness
+            }
+        };
+        let grad: Vector3<f64> = weights.iter().zip(&grads).map(|(w, g)| g * *w).sum();
+        // Gauss-Newton curvature of each sample (R = r^2 gives grad grad^T / (2 R)), plus for the
+        // smooth max the (PSD) spread of the sample gradients.
+        let mut hess = Matrix3::zeros();
+        for ((w, g), v) in weights.iter().zip(&grads).zip(&vals) {
+            hess += g * g.transpose() * (w / (2.0 * v.max(1e-3)));
+            if agg == FootprintAggregation::SmoothMax {
+                let d = g - grad;
+                hess += d * d.transpose() * (w * sharpness);
+            }
+        }
+        FootprintRisk { value, peak, grad, hess }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_lie_inside_the_footprint() {
+        let f = Footprint::new(4.5, 1.8, 1.35, 5, 3);
+        assert_eq!(f.samples.len(), 15);
+        for s in &f.samples {
+            assert!((s.x - 1.35).abs() < 2.25 && s.y.abs() < 0.9);
+        }
+        let c = f.corners(0.0, 0.0, 0.0);
+        assert!((c[0] - v2(1.35 + 2.25, -0.9)).norm() < 1e-12);
+    }
+}

@@ -1,0 +1,124 @@
+//! What the planner needs to know about its route, precomputed once per scenario: along the
+//! reference path at 1 m stations, the drivable extents to the left and right of it and the
+//! speed allowed by its curvature.
+
+use serde::Serialize;
+
+use crate::geometry::{left_normal, wrap_angle, Polyline, Vec2};
+use crate::scene::Map;
+
+/// Station spacing [m].
+const STEP: f64 = 1.0;
+/// How far the drivable extents are searched [m].
+const REACH: f64 = 15.0;
+
+/// The route profile.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RouteProfile {
+    #[serde(skip)]
+    pub reference: Polyline,
+    /// Drivable extent left (+) and right (-) of the reference at each station [m], as offsets.
+    pub left: Vec<f64>,
+    pub right: Vec<f64>,
+    /// Speed cap from curvature at each station [m/s].
+    pub speed_cap: Vec<f64>,
+}
+
+/// Where a point projects onto the route.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoutePoint {
+    pub s: f64,
+    pub point: Vec2,
+    pub tangent: Vec2,
+    pub normal: Vec2,
+    pub heading: f64,
+    /// Lateral offset of the projected point [m].
+    pub offset: f64,
+}
+
+impl RouteProfile {
+    /// Profiles `reference` on `map` (without a map the extents are unbounded).
+    pub fn new(map: &Map, reference: &Polyline, comfort_lat_accel: f64) -> RouteProfile {
+        let n = (reference.length() / STEP).ceil() as usize + 1;
+        let (mut left, mut right, mut speed_cap) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let s = (k as f64 * STEP).min(reference.length());
+            let p = reference.point_at(s);
+            let nrm = left_normal(reference.tangent_at(s));
+            if map.is_empty() {
+                left.push(f64::INFINITY);
+                right.push(f64::NEG_INFINITY);
+            } else {
+                left.push(extent(map, p, nrm));
+                right.push(-extent(map, p, -nrm));
+            }
+            let window = 3.0;
+            let (a, b) = ((s - window).max(0.0), (s + window).min(reference.length()));
+            let turn = wrap_angle(reference.heading_at(b) - reference.heading_at(a)).abs();
+            let kappa = if b > a { turn / (b - a) } else { 0.0 };
+            speed_cap.push(if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY });
+        }
+        RouteProfile { reference: reference.clone(), left, right, speed_cap }
+    }
+
+    fn at(values: &[f64], s: f64) -> f64 {
+        let k = (s / STEP).floor().max(0.0) as usize;
+        if k + 1 >= values.len() {
+            return *values.last().unwrap();
+        }
+        let w = s / STEP - k as f64;
+        if values[k].is_infinite() || values[k + 1].is_infinite() {
+            return values[k];
+        }
+        values[k] * (1.0 - w) + values[k + 1] * w
+    }
+
+    /// Drivable extents (left, right offsets) at station `s`.
+    pub fn extents(&self, s: f64) -> (f64, f64) {
+        (Self::at(&self.left, s), Self::at(&self.right, s))
+    }
+
+    /// Speed cap at station `s`: the smallest over the next 10 m, so the planner slows before a curve.
+    pub fn speed_cap(&self, s: f64) -> f64 {
+        (0..=10).map(|d| Self::at(&self.speed_cap, s + d as f64)).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Projects `p` onto the reference.
+    pub fn project(&self, p: Vec2) -> RoutePoint {
+        let pr = self.reference.project(p);
+        let tangent = self.reference.tangent_at(pr.s);
+        RoutePoint {
+            s: pr.s,
+            point: pr.foot,
+            tangent,
+            normal: left_normal(tangent),
+            heading: tangent.y.atan2(tangent.x),
+            offset: pr.d,
+        }
+    }
+}
+
+/// Distance from `p` along unit `dir` to the edge of the drivable area (0 if `p` is off-road).
+fn extent(map: &Map, p: Vec2, dir: Vec2) -> f64 {
+    if !map.is_drivable(p) {
+        return 0.0;
+    }
+    let mut t = 0.0;
+    while t < REACH && map.is_drivable(p + dir * (t + 1.0)) {
+        t += 1.0;
+    }
+    if t >= REACH {
+        return REACH;
+    }
+    // The edge lies in (t, t + 1]: bisect.
+    let (mut lo, mut hi) = (t, t + 1.0);
+    for _ in 0..6 {
+        let mid = (lo + hi) / 2.0;
+        if map.is_drivable(p + dir * mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}

@@ -1,0 +1,454 @@
+//! Sequential convex programming. Each iteration linearises the dynamics around the current
+//! trajectory, convexifies the footprint risk (first order plus a PSD second-order model),
+//! linearises the lateral offset from the route, and solves one sparse QP with the inputs
+//! boxed by their limits and a trust region. The candidate inputs are rolled out through the
+//! nonlinear model, so every iterate is dynamically exact; it is accepted when the actual cost
+//! decrease is at least a tenth of the predicted one (the trust region grows when the model
+//! predicts well and shrinks when it does not). Speed, steering and the drivable corridor are
+//! soft constraints with penalised slack, so the QP is feasible from any start. A failed QP
+//! halves the trust region; after `max_failures` the plan falls back to braking along the route.
+
+use std::time::Instant;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::Serialize;
+
+use super::footprint::{Footprint, FootprintRisk};
+use super::model::{Bicycle, Input, InputJac, State, StateJac, STEER, V, YAW};
+use super::qp::{Qp, QpSolver};
+use super::route::{RoutePoint, RouteProfile};
+use crate::config::{PlanParams, VehicleParams};
+use crate::field::Field;
+use crate::geometry::{heading, wrap_angle, Vec2};
+
+/// One planning problem: everything the optimiser reads.
+pub struct Problem<'a> {
+    /// Initial state (rear axle).
+    pub x0: State,
+    /// The input applied in the previous cycle (for the smoothness term).
+    pub u_prev: Input,
+    pub model: Bicycle,
+    pub footprint: &'a Footprint,
+    pub route: &'a RouteProfile,
+    pub desired_speed: f64,
+    pub field: &'a Field,
+    pub vehicle: &'a VehicleParams,
+    pub params: &'a PlanParams,
+}
+
+/// How a plan ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// The relative cost decrease fell below the tolerance.
+    Converged,
+    /// The iteration budget ran out (the best iterate is returned).
+    MaxIterations,
+    /// The time budget ran out (the best iterate is returned).
+    TimeBudget,
+    /// Repeated QP failures: a braking plan along the route.
+    Fallback,
+}
+
+/// The cost of a trajectory, term by term.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CostBreakdown {
+    pub risk: f64,
+    pub effort: f64,
+    pub smoothness: f64,
+    pub tracking: f64,
+    pub terminal: f64,
+    pub slack: f64,
+    pub total: f64,
+}
+
+/// A plan: the trajectory and how it was found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Plan {
+    pub status: PlanStatus,
+    pub iterations: usize,
+    pub qp_solves: usize,
+    pub qp_failures: usize,
+    /// Wall-clock time of the whole plan [ms].
+    pub solve_ms: f64,
+    pub cost: CostBreakdown,
+    /// States (rear axle: x, y, yaw, v, steer), N + 1 of them.
+    pub states: Vec<[f64; 5]>,
+    /// Inputs (acceleration, steering rate), N of them.
+    pub inputs: Vec<[f64; 2]>,
+    /// The aggregated footprint risk and its largest sample, per state.
+    pub footprint_risk: Vec<f64>,
+    pub peak_risk: Vec<f64>,
+    /// What happened beyond the status: soft limits active at the start, trust-region events,
+    /// the reason for a fallback.
+    pub notes: Vec<String>,
+}
+
+impl Plan {
+    /// The inputs shifted by one step (the last repeated): the warm start of the next cycle.
+    pub fn shifted_inputs(&self) -> Vec<Input> {
+        let mut u: Vec<Input> = self.inputs.iter().skip(1).map(|u| Input::new(u[0], u[1])).collect();
+        u.push(u.last().copied().unwrap_or_else(Input::zeros));
+        u
+    }
+}
+
+/// Per-step data at the linearisation point.
+struct StepData {
+    risk: FootprintRisk,
+    rp: RoutePoint,
+    /// Lateral offset of the footprint centre and its gradient in (x, y, yaw).
+    e: f64,
+    e_grad: Vector3<f64>,
+    /// Allowed lateral offsets of the centre.
+    e_lo: f64,
+    e_hi: f64,
+    /// Reference heading (unwrapped to the state's yaw) and speed.
+    yaw_ref: f64,
+    v_ref: f64,
+}
+
+struct Trajectory {
+    xs: Vec<State>,
+    us: Vec<Input>,
+    steps: Vec<StepData>,
+    cost: CostBreakdown,
+}
+
+impl Problem<'_> {
+    fn n(&self) -> usize {
+        self.params.steps
+    }
+
+    fn step_data(&self, x: &State) -> StepData {
+        let p = self.params;
+        let risk = self.footprint.risk(self.field, x[0], x[1], x[YAW], p.footprint_aggregation, p.smooth_max_sharpness);
+        let c = self.footprint.center(x[0], x[1], x[YAW]);
+        let rp = self.route.project(c);
+        let e = rp.normal.dot(&(c - rp.point));
+        // dc/dyaw = offset * (-sin, cos).
+        let dc_dyaw = Vec2::new(-x[YAW].sin(), x[YAW].cos()) * self.footprint.center_offset;
+        let e_grad = Vector3::new(rp.normal.x, rp.normal.y, rp.normal.dot(&dc_dyaw));
+        let (left, right) = self.route.extents(rp.s);
+        let half = self.footprint.width / 2.0 + p.road_margin;
+        let (mut e_lo, mut e_hi) = (right + half, left - half);
+        if e_lo > e_hi {
+            let mid = (e_lo + e_hi) / 2.0;
+            e_lo = mid;
+            e_hi = mid;
+        }
+        let yaw_ref = x[YAW] + wrap_angle(rp.heading - x[YAW]);
+        let v_ref = self.desired_speed.min(self.route.speed_cap(rp.s)).min(self.vehicle.max_speed);
+        StepData { risk, rp, e, e_grad, e_lo, e_hi, yaw_ref, v_ref }
+    }
+
+    /// Soft-limit violations of a state: speed, steering, corridor.
+    fn violations(&self, x: &State, d: &StepData) -> [f64; 3] {
+        let v = self.vehicle;
+        [
+            (x[V] - v.max_speed).max(v.min_speed - x[V]).max(0.0),
+            (x[STEER].abs() - v.max_steer).max(0.0),
+            (d.e - d.e_hi).max(d.e_lo - d.e).max(0.0),
+        ]
+    }
+
+    fn evaluate(&self, us: Vec<Input>) -> Trajectory {
+        let xs = self.model.rollout(&self.x0, &us, self.params.dt);
+        let steps: Vec<StepData> = xs.iter().map(|x| self.step_data(x)).collect();
+        let cost = self.cost(&xs, &us, &steps);
+        Trajectory { xs, us, steps, cost }
+    }
+
+    fn cost(&self, xs: &[State], us: &[Input], steps: &[StepData]) -> CostBreakdown {
+        let p = self.params;
+        let n = self.n();
+        let mut c = CostBreakdown::default();
+        for k in 1..=n {
+            let (x, d) = (&xs[k], &steps[k]);
+            c.risk += p.w_risk * d.risk.value;
+            let track = p.w_lateral * d.e * d.e + p.w_heading * (x[YAW] - d.yaw_ref).powi(2) + p.w_speed * (x[V] - d.v_ref).powi(2);
+            if k == n {
+                c.terminal += p.terminal_factor * track;
+            } else {
+                c.tracking += track;
+            }
+            c.tracking += p.w_steer * x[STEER] * x[STEER];
+        }
+        for k in 0..=n {
+            for v in self.violations(&xs[k], &steps[k]) {
+                c.slack += p.slack_linear * v + p.slack_quadratic * v * v;
+            }
+        }
+        let mut prev = self.u_prev;
+        for u in us {
+            c.effort += p.w_accel * u[0] * u[0] + p.w_steer_rate * u[1] * u[1];
+            c.smoothness += p.w_jerk * (u[0] - prev[0]).powi(2) + p.w_steer_rate_change * (u[1] - prev[1]).powi(2);
+            prev = *u;
+        }
+        c.total = c.risk + c.effort + c.smoothness + c.tracking + c.terminal + c.slack;
+        c
+    }
+
+    /// Inputs of a simple route follower: pure pursuit on the reference and a proportional
+    /// speed controller toward `speed(v_ref)` (the desired speed, or zero for braking).
+    pub fn follow_route(&self, braking: bool) -> Vec<Input> {
+        let (p, v) = (self.params, self.vehicle);
+        let mut x = self.x0;
+        let mut us = Vec::with_capacity(self.n());
+        for _ in 0..self.n() {
+            let d = self.step_data(&x);
+            let look = (2.0 + 0.8 * x[V]).max(4.0);
+            let target = self.route.reference.point_at(d.rp.s + look);
+            let rel = target - Vec2::new(x[0], x[1]);
+            let alpha = wrap_angle(rel.y.atan2(rel.x) - x[YAW]);
+            let steer_goal = (2.0 * self.model.wheelbase * alpha.sin() / rel.norm().max(1e-3)).atan().clamp(-v.max_steer, v.max_steer);
+            let w = ((steer_goal - x[STEER]) / p.dt).clamp(-v.max_steer_rate, v.max_steer_rate);
+            let a = if braking {
+                if x[V] > 0.0 {
+                    (-x[V] / p.dt).max(-p.fallback_decel)
+                } else {
+                    0.0
+                }
+            } else {
+                (1.0 * (d.v_ref - x[V])).clamp(v.min_accel, v.max_accel)
+            };
+            let u = Input::new(a, w);
+            x = self.model.step(&x, &u, p.dt);
+            us.push(u);
+        }
+        us
+    }
+
+    /// Builds the QP around `t` with trust-region radii `(da, dw)`; returns it with the point
+    /// `z_bar` that represents `t` in its variables.
+    fn build_qp(&self, t: &Trajectory, da: f64, dw: f64, qp: &mut Qp) -> Vec<f64> {
+        let (p, veh) = (self.params, self.vehicle);
+        let n = self.n();
+        let xo = |k: usize| 5 * k;
+        let uo = |k: usize| 5 * (n + 1) + 2 * k;
+        let so = |k: usize, j: usize| 5 * (n + 1) + 2 * n + 3 * k + j;
+        let nz = 5 * (n + 1) + 2 * n + 3 * (n + 1);
+        qp.n = nz;
+        qp.n_eq = 5 * (n + 1);
+        qp.p.clear();
+        qp.a.clear();
+        qp.q.clear();
+        qp.q.resize(nz, 0.0);
+        qp.b.clear();
+        let mut z_bar = vec![0.0; nz];
+        // --- cost
+        for k in 1..=n {
+            let (x, d) = (&t.xs[k], &t.steps[k]);
+            let wf = if k == n { p.terminal_factor } else { 1.0 };
+            let xi = Vector3::new(x[0], x[1], x[YAW]);
+            let wl = p.w_lateral * wf;
+            let h: Matrix3<f64> = d.risk.hess * p.w_risk + d.e_grad * d.e_grad.transpose() * (2.0 * wl);
+            let g: Vector3<f64> = d.risk.grad * p.w_risk - d.risk.hess * xi * p.w_risk + d.e_grad * (2.0 * wl * (d.e - d.e_grad.dot(&xi)));
+            for i in 0..3 {
+                for j in i..3 {
+                    let extra = if i == 2 && j == 2 { 2.0 * p.w_heading * wf } else { 0.0 };
+                    qp.p.push(xo(k) + i, xo(k) + j, h[(i, j)] + extra);
+                }
+                qp.q[xo(k) + i] += g[i];
+            }
+            qp.q[xo(k) + YAW] -= 2.0 * p.w_heading * wf * d.yaw_ref;
+            qp.p.push(xo(k) + V, xo(k) + V, 2.0 * p.w_speed * wf);
+            qp.q[xo(k) + V] -= 2.0 * p.w_speed * wf * d.v_ref;
+            qp.p.push(xo(k) + STEER, xo(k) + STEER, 2.0 * p.w_steer);
+        }
+        for k in 0..n {
+            qp.p.push(uo(k), uo(k), 2.0 * (p.w_accel + p.w_jerk) + if k + 1 < n { 2.0 * p.w_jerk } else { 0.0 });
+            qp.p.push(uo(k) + 1, uo(k) + 1, 2.0 * (p.w_steer_rate + p.w_steer_rate_change) + if k + 1 < n { 2.0 * p.w_steer_rate_change } else { 0.0 });
+            if k == 0 {
+                qp.q[uo(0)] -= 2.0 * p.w_jerk * self.u_prev[0];
+                qp.q[uo(0) + 1] -= 2.0 * p.w_steer_rate_change * self.u_prev[1];
+            } else {
+                qp.p.push(uo(k - 1), uo(k), -2.0 * p.w_jerk);
+                qp.p.push(uo(k - 1) + 1, uo(k) + 1, -2.0 * p.w_steer_rate_change);
+            }
+        }
+        for k in 0..=n {
+            for j in 0..3 {
+                qp.p.push(so(k, j), so(k, j), 2.0 * p.slack_quadratic);
+                qp.q[so(k, j)] += p.slack_linear;
+            }
+        }
+        // --- equalities: initial state and linearised dynamics
+        let mut row = 0;
+        for i in 0..5 {
+            qp.a.push(row, xo(0) + i, 1.0);
+            qp.b.push(self.x0[i]);
+            row += 1;
+        }
+        for k in 0..n {
+            let (_, ak, bk): (State, StateJac, InputJac) = self.model.step_jac(&t.xs[k], &t.us[k], p.dt);
+            // x_{k+1} = A x_k + B u_k + c, c = f(x_bar, u_bar) - A x_bar - B u_bar (f(x_bar, u_bar) = x_bar_{k+1}).
+            let c = t.xs[k + 1] - ak * t.xs[k] - bk * t.us[k];
+            for i in 0..5 {
+                qp.a.push(row, xo(k + 1) + i, 1.0);
+                for j in 0..5 {
+                    qp.a.push(row, xo(k) + j, -ak[(i, j)]);
+                }
+                for j in 0..2 {
+                    qp.a.push(row, uo(k) + j, -bk[(i, j)]);
+                }
+                qp.b.push(c[i]);
+                row += 1;
+            }
+        }
+        // --- inequalities (A z <= b)
+        let mut le = |qp: &mut Qp, entries: &[(usize, f64)], rhs: f64| {
+            for &(c, v) in entries {
+                qp.a.push(row, c, v);
+            }
+            qp.b.push(rhs);
+            row += 1;
+        };
+        for k in 0..n {
+            let u = t.us[k];
+            for (j, lo, hi, r) in [(0, veh.min_accel, veh.max_accel, da), (1, -veh.max_steer_rate, veh.max_steer_rate, dw)] {
+                let (mut l, mut h) = (lo.max(u[j] - r), hi.min(u[j] + r));
+                if l > h {
+                    let m = u[j].clamp(lo, hi);
+                    (l, h) = (m.min(l), m.max(h));
+                }
+                le(qp, &[(uo(k) + j, 1.0)], h);
+                le(qp, &[(uo(k) + j, -1.0)], -l);
+            }
+        }
+        for k in 0..=n {
+            let (x, d) = (&t.xs[k], &t.steps[k]);
+            le(qp, &[(xo(k) + V, 1.0), (so(k, 0), -1.0)], veh.max_speed);
+            le(qp, &[(xo(k) + V, -1.0), (so(k, 0), -1.0)], -veh.min_speed);
+            le(qp, &[(xo(k) + STEER, 1.0), (so(k, 1), -1.0)], veh.max_steer);
+            le(qp, &[(xo(k) + STEER, -1.0), (so(k, 1), -1.0)], veh.max_steer);
+            // e(xi) ~ e + g'(xi - xi_bar) within [e_lo, e_hi].
+            let xi = Vector3::new(x[0], x[1], x[YAW]);
+            let base = d.e - d.e_grad.dot(&xi);
+            let g = d.e_grad;
+            le(qp, &[(xo(k), g[0]), (xo(k) + 1, g[1]), (xo(k) + YAW, g[2]), (so(k, 2), -1.0)], d.e_hi - base);
+            le(qp, &[(xo(k), -g[0]), (xo(k) + 1, -g[1]), (xo(k) + YAW, -g[2]), (so(k, 2), -1.0)], base - d.e_lo);
+            for j in 0..3 {
+                le(qp, &[(so(k, j), -1.0)], 0.0);
+            }
+            let viol = self.violations(x, d);
+            for i in 0..5 {
+                z_bar[xo(k) + i] = x[i];
+            }
+            for j in 0..3 {
+                z_bar[so(k, j)] = viol[j];
+            }
+        }
+        for k in 0..n {
+            z_bar[uo(k)] = t.us[k][0];
+            z_bar[uo(k) + 1] = t.us[k][1];
+        }
+        z_bar
+    }
+}
+
+fn plan_from(t: &Trajectory, problem: &Problem<'_>, status: PlanStatus, stats: (usize, usize, usize), started: Instant, notes: Vec<String>) -> Plan {
+    Plan {
+        status,
+        iterations: stats.0,
+        qp_solves: stats.1,
+        qp_failures: stats.2,
+        solve_ms: started.elapsed().as_secs_f64() * 1e3,
+        cost: t.cost,
+        states: t.xs.iter().map(|x| [x[0], x[1], x[2], x[3], x[4]]).collect(),
+        inputs: t.us.iter().map(|u| [u[0], u[1]]).collect(),
+        footprint_risk: t.steps.iter().map(|d| d.risk.value).collect(),
+        peak_risk: t.steps.iter().map(|d| d.risk.peak).collect(),
+        notes: {
+            let _ = problem;
+            notes
+        },
+    }
+}
+
+/// Plans from `problem`, warm-started from `warm` inputs (else from a route follower).
+pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver) -> Plan {
+    let started = Instant::now();
+    let p = problem.params;
+    let n = problem.n();
+    let mut notes = Vec::new();
+    let veh = problem.vehicle;
+    if problem.x0[V] > veh.max_speed {
+        notes.push(format!("start speed {:.2} m/s is above max_speed {:.2}: the limit is soft until it is met", problem.x0[V], veh.max_speed));
+    }
+    if problem.x0[STEER].abs() > veh.max_steer {
+        notes.push(format!("start steering {:.3} rad is beyond max_steer {:.3}: the limit is soft until it is met", problem.x0[STEER], veh.max_steer));
+    }
+    let init: Vec<Input> = match warm {
+        Some(u) if u.len() == n => u.iter().map(|u| Input::new(u[0].clamp(veh.min_accel, veh.max_accel), u[1].clamp(-veh.max_steer_rate, veh.max_steer_rate))).collect(),
+        _ => problem.follow_route(false),
+    };
+    let mut best = problem.evaluate(init);
+    let (mut da, mut dw) = (p.trust_accel, p.trust_steer_rate);
+    let (mut iterations, mut solves, mut failures) = (0, 0, 0);
+    let mut qp = Qp::default();
+    let mut status = PlanStatus::MaxIterations;
+    while iterations < p.max_iterations {
+        if started.elapsed().as_secs_f64() * 1e3 > p.time_budget_ms {
+            status = PlanStatus::TimeBudget;
+            break;
+        }
+        iterations += 1;
+        let z_bar = problem.build_qp(&best, da, dw, &mut qp);
+        solves += 1;
+        let z = match solver.solve(&qp) {
+            Ok(z) => z,
+            Err(e) => {
+                failures += 1;
+                notes.push(format!("QP {solves} failed ({}); trust region halved", e.0));
+                da *= 0.5;
+                dw *= 0.5;
+                if failures >= p.max_failures {
+                    notes.push(format!("{failures} QP failures: braking along the route"));
+                    let brake = problem.evaluate(problem.follow_route(true));
+                    return plan_from(&brake, problem, PlanStatus::Fallback, (iterations, solves, failures), started, notes);
+                }
+                continue;
+            }
+        };
+        let predicted = qp.objective(&z_bar) - qp.objective(&z);
+        let uo = 5 * (n + 1);
+        let us: Vec<Input> = (0..n).map(|k| Input::new(z[uo + 2 * k], z[uo + 2 * k + 1])).collect();
+        let cand = problem.evaluate(us);
+        let actual = best.cost.total - cand.cost.total;
+        if predicted <= 1e-9 * (1.0 + best.cost.total.abs()) {
+            status = PlanStatus::Converged;
+            if actual > 0.0 {
+                best = cand;
+            }
+            break;
+        }
+        let ratio = actual / predicted;
+        if ratio > 0.1 {
+            let rel = actual / best.cost.total.abs().max(1e-9);
+            best = cand;
+            if ratio > 0.75 {
+                da = (da * 2.0).min(4.0 * p.trust_accel);
+                dw = (dw * 2.0).min(4.0 * p.trust_steer_rate);
+            }
+            if rel < p.tolerance {
+                status = PlanStatus::Converged;
+                break;
+            }
+        } else {
+            da *= 0.5;
+            dw *= 0.5;
+            if da < 1e-4 * p.trust_accel {
+                status = PlanStatus::Converged;
+                break;
+            }
+        }
+    }
+    plan_from(&best, problem, status, (iterations, solves, failures), started, notes)
+}
+
+/// Rear-axle state of an ego whose footprint centre is at `(x, y)`.
+pub fn rear_axle_state(x: f64, y: f64, yaw: f64, v: f64, steer: f64, center_offset: f64) -> State {
+    let c = Vec2::new(x, y) - heading(yaw) * center_offset;
+    State::new(c.x, c.y, yaw, v, steer)
+}

@@ -1,0 +1,85 @@
+//! `plan.svg`: the plan's footprints over the field heatmap with lanes and agents, and panels of
+//! speed, acceleration, steering and footprint risk over time.
+
+use plotters::prelude::*;
+
+use super::{draw_agents, draw_ego, draw_heatmap, draw_map, drivable_mask, on_road_max, pe, view_size};
+use crate::field::Layers;
+use crate::plan::footprint::Footprint;
+use crate::plan::Plan;
+use crate::predict::Prediction;
+use crate::scene::Scenario;
+
+/// Draws a time series panel.
+fn panel(area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, title: &str, unit: &str, t: &[f64], y: &[f64], color: RGBColor) -> anyhow::Result<()> {
+    let (mut lo, mut hi) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    if !(hi - lo > 1e-6) {
+        lo -= 1.0;
+        hi += 1.0;
+    }
+    let pad = 0.1 * (hi - lo);
+    let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .caption(title, ("sans-serif", 13))
+        .x_label_area_size(28)
+        .y_label_area_size(48)
+        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+        .map_err(pe)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc(unit).label_style(("sans-serif", 11)).draw().map_err(pe)?;
+    chart.draw_series(LineSeries::new(t.iter().zip(y).map(|(a, b)| (*a, *b)), color.stroke_width(2))).map_err(pe)?;
+    Ok(())
+}
+
+/// Renders the plan picture as SVG text.
+pub fn render(scenario: &Scenario, predictions: &[Prediction], layers: &Layers, footprint: &Footprint, plan: &Plan, dt: f64) -> anyhow::Result<String> {
+    let grid = layers.grid;
+    let extent = grid.extent();
+    let (w, h) = view_size(&extent, 760.0);
+    let panels_w = 420u32;
+    let size = (w + 80 + panels_w, (h + 80).max(640));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        let (main, side) = root.split_horizontally(w + 80);
+        let inside = drivable_mask(&scenario.map, &grid);
+        let vmax = on_road_max(&layers.total, &inside);
+        let title = format!("{}: plan ({:?}, {} SCP iterations, {:.1} ms)", scenario.name, plan.status, plan.iterations, plan.solve_ms);
+        let mut chart = ChartBuilder::on(&main)
+            .margin(10)
+            .caption(title, ("sans-serif", 15))
+            .x_label_area_size(30)
+            .y_label_area_size(45)
+            .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
+            .map_err(pe)?;
+        chart.configure_mesh().disable_mesh().x_desc("x [m]").y_desc("y [m]").label_style(("sans-serif", 11)).draw().map_err(pe)?;
+        draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
+        draw_map(&mut chart, &scenario.map, &grid, &inside)?;
+        draw_agents(&mut chart, &scenario.agents, predictions, 0.0)?;
+        draw_ego(&mut chart, &scenario.ego)?;
+        let path: Vec<(f64, f64)> = plan.states.iter().map(|s| {
+            let c = footprint.center(s[0], s[1], s[2]);
+            (c.x, c.y)
+        }).collect();
+        let cyan = RGBColor(0, 255, 255);
+        chart.draw_series(std::iter::once(PathElement::new(path, cyan.stroke_width(2)))).map_err(pe)?;
+        for s in plan.states.iter().step_by(5) {
+            let mut c: Vec<(f64, f64)> = footprint.corners(s[0], s[1], s[2]).iter().map(|p| (p.x, p.y)).collect();
+            c.push(c[0]);
+            chart.draw_series(std::iter::once(PathElement::new(c, cyan.mix(0.9).stroke_width(1)))).map_err(pe)?;
+        }
+        let rows = side.split_evenly((4, 1));
+        let t: Vec<f64> = (0..plan.states.len()).map(|k| k as f64 * dt).collect();
+        let tu: Vec<f64> = (0..plan.inputs.len()).map(|k| k as f64 * dt).collect();
+        let speed: Vec<f64> = plan.states.iter().map(|s| s[3]).collect();
+        let accel: Vec<f64> = plan.inputs.iter().map(|u| u[0]).collect();
+        let steer: Vec<f64> = plan.states.iter().map(|s| s[4]).collect();
+        panel(&rows[0], "speed", "m/s", &t, &speed, RGBColor(30, 90, 200))?;
+        panel(&rows[1], "acceleration", "m/s^2", &tu, &accel, RGBColor(200, 80, 30))?;
+        panel(&rows[2], "steering angle", "rad", &t, &steer, RGBColor(40, 150, 60))?;
+        panel(&rows[3], "footprint risk (peak sample)", "risk", &t, &plan.peak_risk, RGBColor(150, 30, 150))?;
+        root.present().map_err(pe)?;
+    }
+    Ok(svg)
+}
