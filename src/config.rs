@@ -391,15 +391,31 @@ pub struct PlanParams {
     pub w_steer: f64,
     /// Terminal weights are the tracking weights times this [-]. Default 5.
     pub terminal_factor: f64,
-    /// Linear and quadratic penalties on soft-constraint slack [per unit, per unit^2]. Default 200, 50.
+    /// Linear and quadratic penalties on the speed and steering slack [per m/s or rad, per unit^2]. Default 200, 50.
     pub slack_linear: f64,
     pub slack_quadratic: f64,
+    /// Linear and quadratic penalties on leaving the drivable corridor [per m, per m^2]. Default 5000, 5000:
+    /// staying on the road outweighs any risk the budget can price.
+    pub road_slack_linear: f64,
+    pub road_slack_quadratic: f64,
+    /// Evaluate step k against the field k * dt into the prediction (each MAF starting where its
+    /// mode has brought the agent, each VRF moved along its velocity); false uses the paper's
+    /// field at the planning time for every step. Default true (our choice: a static field makes
+    /// the ego yield to where an agent was, not to where it will be).
+    pub time_indexed_field: bool,
+    /// Risk budget: the footprint risk of the agents' part of the field (MAF + VRF) is kept at or
+    /// below this, softly [risk]. Default 60 (our choice: about a walking pedestrian's VRF 2 m
+    /// ahead of it, or a car's MAF a third of the way along a 9 m/s path).
+    pub risk_budget: f64,
+    /// Linear and quadratic penalties on exceeding the risk budget [per risk unit, per unit^2]. Default 20, 0.5.
+    pub risk_slack_linear: f64,
+    pub risk_slack_quadratic: f64,
     /// Footprint sampling: points along the length and across the width [-]. Default 5 and 3.
     pub footprint_samples_long: usize,
     pub footprint_samples_lat: usize,
     /// How the samples are combined. Default smooth_max.
     pub footprint_aggregation: FootprintAggregation,
-    /// Sharpness of the smooth max [1/risk]. Default 0.05.
+    /// Sharpness of the smooth max [1/risk]. Default 0.5 (within ln(samples)/0.5 = 5.4 of the max).
     pub smooth_max_sharpness: f64,
     /// Margin kept from the drivable-area edge [m]. Default 0.2.
     pub road_margin: f64,
@@ -410,7 +426,8 @@ pub struct PlanParams {
     pub max_iterations: usize,
     /// ... or when the relative cost decrease falls below this [-]. Default 1e-2.
     pub tolerance: f64,
-    /// ... or after this much wall-clock time [ms]. Default 50.
+    /// ... or after this much wall-clock time [ms]; 0 disables it. Default 0: a wall-clock budget
+    /// makes the result depend on the machine, so it is off unless hard real time is wanted.
     pub time_budget_ms: f64,
     /// Failed QPs tolerated (each shrinks the trust region) before the braking fallback [-]. Default 3.
     pub max_failures: usize,
@@ -437,16 +454,22 @@ impl Default for PlanParams {
             terminal_factor: 5.0,
             slack_linear: 200.0,
             slack_quadratic: 50.0,
+            road_slack_linear: 5000.0,
+            road_slack_quadratic: 5000.0,
+            time_indexed_field: true,
+            risk_budget: 60.0,
+            risk_slack_linear: 20.0,
+            risk_slack_quadratic: 0.5,
             footprint_samples_long: 5,
             footprint_samples_lat: 3,
             footprint_aggregation: FootprintAggregation::SmoothMax,
-            smooth_max_sharpness: 0.05,
+            smooth_max_sharpness: 0.5,
             road_margin: 0.2,
             trust_accel: 3.0,
             trust_steer_rate: 0.4,
             max_iterations: 6,
             tolerance: 1e-2,
-            time_budget_ms: 50.0,
+            time_budget_ms: 0.0,
             max_failures: 3,
             qp_max_iterations: 100,
             fallback_decel: 4.0,
@@ -569,10 +592,12 @@ impl Config {
             ("plan.smooth_max_sharpness", pl.smooth_max_sharpness),
             ("plan.trust_accel", pl.trust_accel),
             ("plan.trust_steer_rate", pl.trust_steer_rate),
-            ("plan.time_budget_ms", pl.time_budget_ms),
             ("plan.fallback_decel", pl.fallback_decel),
             ("plan.slack_linear", pl.slack_linear),
             ("plan.slack_quadratic", pl.slack_quadratic),
+            ("plan.road_slack_linear", pl.road_slack_linear),
+            ("plan.road_slack_quadratic", pl.road_slack_quadratic),
+            ("plan.risk_budget", pl.risk_budget),
         ] {
             if x <= 0.0 {
                 return Err(src.error(name, format!("expected a positive number, found {x}")));
@@ -592,13 +617,17 @@ impl Config {
             ("plan.terminal_factor", pl.terminal_factor),
             ("plan.road_margin", pl.road_margin),
             ("plan.tolerance", pl.tolerance),
+            ("plan.time_budget_ms", pl.time_budget_ms),
+            ("plan.risk_slack_linear", pl.risk_slack_linear),
+            ("plan.risk_slack_quadratic", pl.risk_slack_quadratic),
         ] {
             if x < 0.0 {
                 return Err(src.error(name, format!("expected a number >= 0, found {x}")));
             }
         }
         if v.min_accel >= 0.0 {
-            return Err(src.error("vehicle.min_accel", format!("expected a negative deceleration limit, found {}", v.min_accel)));
+            return Err(src
+                .error("vehicle.min_accel", format!("expected a negative deceleration limit, found {}", v.min_accel)));
         }
         if v.min_speed >= v.max_speed {
             return Err(src.error("vehicle.min_speed", "expected min_speed < max_speed"));

@@ -6,15 +6,11 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Serialize;
 
-use planner::config::Config;
-use planner::field::{EgoRoute, Field, Grid, Layers, Scratch};
-use planner::plan::footprint::Footprint;
-use planner::plan::model::Bicycle;
+use planner::field::{Grid, Layers, Scratch};
 use planner::plan::qp::QpSolver;
 use planner::plan::route::RouteProfile;
-use planner::plan::scp::rear_axle_state;
-use planner::plan::{plan, Plan, Problem};
-use planner::predict::{predict_all, Prediction};
+use planner::plan::setup::Setup;
+use planner::plan::{plan, Plan};
 use planner::scene::Scenario;
 
 /// The scenario planned when none is given.
@@ -35,44 +31,6 @@ pub struct PlanArgs {
     /// Also write the planning problem (state, route, weights, bounds, field grid) as JSON.
     #[arg(long)]
     pub dump_problem: Option<PathBuf>,
-}
-
-/// Everything a single plan needs, built from a scenario at time 0.
-pub struct Setup {
-    pub scenario: Scenario,
-    pub cfg: Config,
-    pub predictions: Vec<Prediction>,
-    pub field: Field,
-    pub route: RouteProfile,
-    pub footprint: Footprint,
-}
-
-impl Setup {
-    pub fn new(scenario: Scenario, cfg: Config) -> Setup {
-        let predictions = predict_all(&scenario.map, &scenario.agents, 0.0, &cfg.prediction, None);
-        let ego = &scenario.ego;
-        let field = Field::build(&scenario.map, &scenario.agents, &predictions, Some(EgoRoute { route: &ego.route, reference: &ego.reference }), &cfg);
-        field.prepare_point_queries();
-        let route = RouteProfile::new(&scenario.map, &ego.reference, cfg.vehicle.comfort_lat_accel);
-        let p = &cfg.plan;
-        let footprint = Footprint::new(ego.length, ego.width, ego.wheelbase / 2.0, p.footprint_samples_long, p.footprint_samples_lat);
-        Setup { scenario, cfg, predictions, field, route, footprint }
-    }
-
-    pub fn problem(&self) -> Problem<'_> {
-        let e = &self.scenario.ego;
-        Problem {
-            x0: rear_axle_state(e.state.x, e.state.y, e.state.yaw, e.state.v, e.state.steer, self.footprint.center_offset),
-            u_prev: Default::default(),
-            model: Bicycle { wheelbase: e.wheelbase },
-            footprint: &self.footprint,
-            route: &self.route,
-            desired_speed: e.desired_speed,
-            field: &self.field,
-            vehicle: &self.cfg.vehicle,
-            params: &self.cfg.plan,
-        }
-    }
 }
 
 pub fn load_scenario(path: Option<&Path>) -> anyhow::Result<Scenario> {
@@ -111,7 +69,12 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
     let mut solver = QpSolver::new(setup.cfg.plan.qp_max_iterations);
     let result = plan(&problem, None, &mut solver);
     super::ensure_dir(&a.out)?;
-    let grid = Grid::centred(setup.scenario.ego.state.pos(), setup.cfg.grid.size_x, setup.cfg.grid.size_y, setup.cfg.grid.resolution);
+    let grid = Grid::centred(
+        setup.scenario.ego.state.pos(),
+        setup.cfg.grid.size_x,
+        setup.cfg.grid.size_y,
+        setup.cfg.grid.resolution,
+    );
     let mut layers = Layers::new(grid);
     setup.field.rasterize(&mut layers, &mut Scratch::default());
     if let Some(path) = &a.dump_problem {
@@ -133,18 +96,25 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
         super::write(path, &serde_json::to_string(&dump)?)?;
     }
     let baseline = plan_baseline(&setup);
-    let svg = planner::plot::plan::render(&setup.scenario, &setup.predictions, &layers, &setup.footprint, &result, setup.cfg.plan.dt)?;
+    let svg = planner::plot::plan::render(
+        &setup.scenario,
+        &setup.predictions,
+        &layers,
+        &setup.footprint,
+        &result,
+        setup.cfg.plan.dt,
+    )?;
     super::write(&a.out.join("plan.svg"), &svg)?;
-    let report = PlanReport { scenario: &setup.scenario.name, plan: &result, baseline_peak_risk: baseline };
+    let report = PlanReport { scenario: &setup.scenario.name, plan: &result, baseline_agent_peak_risk: baseline };
     super::write(&a.out.join("plan.json"), &serde_json::to_string_pretty(&report)?)?;
     println!(
-        "{}: {:?} after {} SCP iterations ({} QP solves) in {:.1} ms; peak footprint risk {:.1} (route follower: {:.1})",
+        "{}: {:?} after {} SCP iterations ({} QP solves) in {:.1} ms; peak agents' footprint risk {:.1} (route follower: {:.1})",
         setup.scenario.name,
         result.status,
         result.iterations,
         result.qp_solves,
         result.solve_ms,
-        result.peak_risk.iter().cloned().fold(0.0, f64::max),
+        result.agent_peak_risk.iter().cloned().fold(0.0, f64::max),
         baseline
     );
     println!("wrote {} and {}", a.out.join("plan.json").display(), a.out.join("plan.svg").display());
@@ -156,14 +126,13 @@ struct PlanReport<'a> {
     scenario: &'a str,
     #[serde(flatten)]
     plan: &'a Plan,
-    /// Peak footprint risk of simply following the route at the desired speed, for comparison.
-    baseline_peak_risk: f64,
+    /// Peak agents' footprint risk of simply following the route at the desired speed, for comparison.
+    baseline_agent_peak_risk: f64,
 }
 
-/// Peak footprint risk of the route follower at the desired speed.
+/// Peak agents' footprint risk of the route follower at the desired speed.
 pub fn plan_baseline(setup: &Setup) -> f64 {
     let problem = setup.problem();
-    let us = problem.follow_route(false);
-    let xs = problem.model.rollout(&problem.x0, &us, setup.cfg.plan.dt);
-    xs.iter().map(|x| setup.footprint.peak(&setup.field, x[0], x[1], x[2])).fold(0.0, f64::max)
+    let baseline = problem.assess(problem.follow_route(planner::plan::SpeedTarget::Desired));
+    baseline.agent_peak_risk.iter().copied().fold(0.0, f64::max)
 }

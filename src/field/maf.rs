@@ -28,6 +28,9 @@ struct SegShape {
 pub struct ModeField {
     pub tube: Tube,
     shapes: Vec<SegShape>,
+    /// The mode's timeline: prediction times and the arc length reached at each [s, m].
+    times: Vec<f64>,
+    stations: Vec<f64>,
     /// Total path length s_pt [m].
     pub s_pt: f64,
     /// Arc-length-weighted mean |curvature| [1/m].
@@ -112,9 +115,19 @@ impl ModeField {
         let shapes = (0..st.len() - 1)
             .map(|k| SegShape { s0: st[k], sigma0: raw[k], sigma_slope: (raw[k + 1] - raw[k]) / (st[k + 1] - st[k]) })
             .collect();
+        let mut stations = Vec::with_capacity(mode.points.len());
+        let mut acc = 0.0;
+        for (k, mp) in mode.points.iter().enumerate() {
+            if k > 0 {
+                acc += (mp.pos - mode.points[k - 1].pos).norm();
+            }
+            stations.push(acc.min(s_pt));
+        }
         let field = ModeField {
             tube,
             shapes,
+            times: mode.points.iter().map(|m| m.t).collect(),
+            stations,
             s_pt,
             kappa_bar,
             mass,
@@ -141,12 +154,13 @@ impl ModeField {
         self.scale * (s - self.s_pt).powi(2)
     }
 
-    /// Value at a foot point.
+    /// Value at a foot point (the same arithmetic as [`ModeField::value_grad_at`]).
     #[inline]
     pub fn value_at(&self, f: &Foot) -> f64 {
         let sh = &self.shapes[f.seg];
         let sigma = (sh.sigma0 + sh.sigma_slope * f.along).clamp(self.sigma_min, self.sigma_max);
-        let x = f.d2 / (2.0 * sigma * sigma);
+        let inv_sigma = 1.0 / sigma;
+        let x = 0.5 * f.d2 * (inv_sigma * inv_sigma);
         if x > 0.5 * self.cutoff * self.cutoff {
             return 0.0;
         }
@@ -164,6 +178,25 @@ impl ModeField {
             Some(f) => self.value_grad_at(p, &f),
             None => (0.0, Vec2::zeros()),
         }
+    }
+
+    /// Arc length the agent has reached `tau` seconds into the prediction (the path end after it).
+    pub fn station_at(&self, tau: f64) -> f64 {
+        let i = self.times.partition_point(|&t| t <= tau);
+        if i == 0 {
+            return 0.0;
+        }
+        if i >= self.times.len() {
+            return self.s_pt;
+        }
+        let w = (tau - self.times[i - 1]) / (self.times[i] - self.times[i - 1]);
+        self.stations[i - 1] + (self.stations[i] - self.stations[i - 1]) * w
+    }
+
+    /// Arc length of a foot point.
+    #[inline]
+    pub fn foot_station(&self, f: &Foot) -> f64 {
+        self.shapes[f.seg].s0 + f.along
     }
 
     /// Value and analytic gradient at `p`, whose foot is `f`.

@@ -56,6 +56,22 @@ impl AgentField {
         }
     }
 
+    /// This agent's field at `p`, `tau` seconds into the prediction when given (as
+    /// [`Field::value_grad_split_at`] moves it).
+    pub fn value_at(&self, p: Vec2, tau: Option<f64>) -> f64 {
+        match (&self.component, tau) {
+            (_, None) => self.value(p),
+            (Component::Maf(modes), Some(t)) => modes
+                .iter()
+                .map(|m| match m.tube.nearest(p) {
+                    Some(f) if m.foot_station(&f) >= m.station_at(t) => m.value_at(&f),
+                    _ => 0.0,
+                })
+                .sum(),
+            (Component::Vrf(v), Some(t)) => v.at_time(t).value(p),
+        }
+    }
+
     /// Adds this agent's field to `out`.
     pub fn raster_add(&self, grid: &Grid, scratch: &mut Scratch, out: &mut [f64]) {
         match &self.component {
@@ -96,6 +112,13 @@ enum TubeRef {
 struct PointIndex {
     tubes: Vec<TubeRef>,
     segments: index::SegmentIndex,
+}
+
+/// The field at a point split into agents (MAF + VRF) and road (RPF): (value, gradient) each.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Split {
+    pub agents: (f64, Vec2),
+    pub road: (f64, Vec2),
 }
 
 /// The rasterised field, by component.
@@ -185,31 +208,53 @@ impl Field {
 
     /// R(p) and its analytic gradient.
     pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
-        let mut v = self.road.as_ref().map_or(0.0, |r| r.off_road(p));
-        let mut g = Vec2::zeros();
+        let s = self.value_grad_split(p);
+        (s.agents.0 + s.road.0, s.agents.1 + s.road.1)
+    }
+
+    /// R(p) split into the agents' part (MAF and VRF) and the road's (RPF), with gradients.
+    pub fn value_grad_split(&self, p: Vec2) -> Split {
+        self.value_grad_split_at(p, None)
+    }
+
+    /// As [`Field::value_grad_split`], `tau` seconds into the prediction when given: each MAF
+    /// starts where its mode has brought the agent by then (zero behind that point; height and
+    /// width along the path unchanged, so this is the field of the remaining prediction up to a
+    /// wider, conservative sigma), and each VRF kernel moves along its VRU's velocity. The road
+    /// does not move. `None` is the paper's field at the prediction time.
+    pub fn value_grad_split_at(&self, p: Vec2, tau: Option<f64>) -> Split {
+        let mut agents = (0.0, Vec2::zeros());
+        let mut road = (self.road.as_ref().map_or(0.0, |r| r.off_road(p)), Vec2::zeros());
         for a in &self.agents {
             if let Component::Vrf(f) = &a.component {
-                let (fv, fg) = f.value_grad(p);
-                v += fv;
-                g += fg;
+                let (fv, fg) = match tau {
+                    Some(t) => f.at_time(t).value_grad(p),
+                    None => f.value_grad(p),
+                };
+                agents.0 += fv;
+                agents.1 += fg;
             }
         }
         let idx = self.point_index();
-        idx.segments.for_each_foot(p, |t, foot| {
-            let (fv, fg) = match idx.tubes[t] {
-                TubeRef::Mode { agent, mode } => match &self.agents[agent as usize].component {
-                    Component::Maf(modes) => modes[mode as usize].value_grad_at(p, foot),
-                    Component::Vrf(_) => unreachable!(),
-                },
-                TubeRef::Lane(l) => {
-                    let road = self.road.as_ref().expect("lane entries need a road");
-                    road.lane_value_grad_at(&road.lanes[l as usize], p, foot)
+        idx.segments.for_each_foot(p, |t, foot| match idx.tubes[t] {
+            TubeRef::Mode { agent, mode } => {
+                if let Component::Maf(modes) = &self.agents[agent as usize].component {
+                    let m = &modes[mode as usize];
+                    if tau.is_none_or(|t| m.foot_station(foot) >= m.station_at(t)) {
+                        let (fv, fg) = m.value_grad_at(p, foot);
+                        agents.0 += fv;
+                        agents.1 += fg;
+                    }
                 }
-            };
-            v += fv;
-            g += fg;
+            }
+            TubeRef::Lane(l) => {
+                let r = self.road.as_ref().expect("lane entries need a road");
+                let (fv, fg) = r.lane_value_grad_at(&r.lanes[l as usize], p, foot);
+                road.0 += fv;
+                road.1 += fg;
+            }
         });
-        (v, g)
+        Split { agents, road }
     }
 
     /// Rasterises every component into `layers` (cleared first).

@@ -19,6 +19,8 @@ pub struct VrfField {
     pub length: f64,
     pub width: f64,
     pub h: f64,
+    /// World velocity [m/s], for moving the kernel in time.
+    pub vel: Vec2,
 }
 
 impl VrfField {
@@ -33,7 +35,13 @@ impl VrfField {
             length: shape.gamma_v + p.k_pl * v_par.abs(),
             width: shape.delta_v + p.k_pw * v_perp,
             h: p.h,
+            vel: state.vel,
         }
+    }
+
+    /// The field `tau` seconds ahead: the kernel moved along the VRU's velocity.
+    pub fn at_time(&self, tau: f64) -> VrfField {
+        VrfField { centre: self.centre + self.vel * tau, ..*self }
     }
 
     #[inline]

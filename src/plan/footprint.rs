@@ -21,9 +21,9 @@ pub struct Footprint {
     pub samples: Vec<Vec2>,
 }
 
-/// The footprint risk at one pose with its derivatives.
+/// An aggregate of the field over the footprint at one pose, with its derivatives.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FootprintRisk {
+pub struct Aggregate {
     /// The aggregated value R_hat.
     pub value: f64,
     /// The largest sampled value.
@@ -32,6 +32,47 @@ pub struct FootprintRisk {
     pub grad: Vector3<f64>,
     /// A PSD model of the second derivative.
     pub hess: Matrix3<f64>,
+}
+
+/// The footprint risk of the whole field, and of the agents' part alone (MAF + VRF).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootprintRisk {
+    pub total: Aggregate,
+    pub agents: Aggregate,
+}
+
+/// Aggregates sample values and pose gradients.
+fn aggregate(vals: &[f64], grads: &[Vector3<f64>], agg: FootprintAggregation, sharpness: f64) -> Aggregate {
+    let n_s = vals.len();
+    let peak = vals.iter().copied().fold(0.0, f64::max);
+    // Weights: softmax for the smooth max, uniform for the average.
+    let weights: Vec<f64> = match agg {
+        FootprintAggregation::Average => vec![1.0 / n_s as f64; n_s],
+        FootprintAggregation::SmoothMax => {
+            let e: Vec<f64> = vals.iter().map(|v| (sharpness * (v - peak)).exp()).collect();
+            let sum: f64 = e.iter().sum();
+            e.iter().map(|x| x / sum).collect()
+        }
+    };
+    let value = match agg {
+        FootprintAggregation::Average => vals.iter().sum::<f64>() / n_s as f64,
+        // Log-mean-exp: between the mean and the max, equal to both for a uniform field.
+        FootprintAggregation::SmoothMax => {
+            peak + (vals.iter().map(|v| (sharpness * (v - peak)).exp()).sum::<f64>() / n_s as f64).ln() / sharpness
+        }
+    };
+    let grad: Vector3<f64> = weights.iter().zip(grads).map(|(w, g)| g * *w).sum();
+    // Gauss-Newton curvature of each sample (R = r^2 gives grad grad^T / (2 R)), plus for the
+    // smooth max the (PSD) spread of the sample gradients.
+    let mut hess = Matrix3::zeros();
+    for ((w, g), v) in weights.iter().zip(grads).zip(vals) {
+        hess += g * g.transpose() * (w / (2.0 * v.max(1e-3)));
+        if agg == FootprintAggregation::SmoothMax {
+            let d = g - grad;
+            hess += d * d.transpose() * (w * sharpness);
+        }
+    }
+    Aggregate { value, peak, grad, hess }
 }
 
 impl Footprint {
@@ -44,7 +85,10 @@ impl Footprint {
         let mut samples = Vec::with_capacity(n_long * n_lat);
         for i in 0..n_long {
             for j in 0..n_lat {
-                let p = PVec::new(-hl + length * (i as f64 + 0.5) / n_long as f64, -hw + width * (j as f64 + 0.5) / n_lat as f64);
+                let p = PVec::new(
+                    -hl + length * (i as f64 + 0.5) / n_long as f64,
+                    -hw + width * (j as f64 + 0.5) / n_lat as f64,
+                );
                 if polygon.contains_local_point(p) {
                     samples.push(v2(p.x + center_offset, p.y));
                 }
@@ -70,49 +114,36 @@ impl Footprint {
         self.samples.iter().map(|b| field.value(v2(x, y) + h * b.x + n * b.y)).fold(0.0, f64::max)
     }
 
-    /// R_hat at pose (x, y, yaw) with gradient and PSD curvature.
-    pub fn risk(&self, field: &Field, x: f64, y: f64, yaw: f64, agg: FootprintAggregation, sharpness: f64) -> FootprintRisk {
+    /// R_hat at pose (x, y, yaw) with gradient and PSD curvature, for the whole field and for
+    /// the agents' part.
+    /// `tau` selects the field that many seconds into the prediction (see `Field::value_grad_split_at`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn risk(
+        &self,
+        field: &Field,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        tau: Option<f64>,
+        agg: FootprintAggregation,
+        sharpness: f64,
+    ) -> FootprintRisk {
         let (h, n) = (heading(yaw), left_normal(heading(yaw)));
         let n_s = self.samples.len();
-        // Per sample: value, gradient in the pose (dp/dyaw = b.x n - b.y h).
-        let mut vals = Vec::with_capacity(n_s);
-        let mut grads = Vec::with_capacity(n_s);
+        let (mut tv, mut tg, mut av, mut ag) =
+            (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
         for b in &self.samples {
             let p = v2(x, y) + h * b.x + n * b.y;
-            let (v, g) = field.value_grad(p);
+            let s = field.value_grad_split_at(p, tau);
+            // dp/dyaw for a body point b = b.x n - b.y h.
             let dp_dyaw = n * b.x - h * b.y;
-            vals.push(v);
-            grads.push(Vector3::new(g.x, g.y, g.dot(&dp_dyaw)));
+            let pose = |g: Vec2| Vector3::new(g.x, g.y, g.dot(&dp_dyaw));
+            tv.push(s.agents.0 + s.road.0);
+            tg.push(pose(s.agents.1 + s.road.1));
+            av.push(s.agents.0);
+            ag.push(pose(s.agents.1));
         }
-        let peak = vals.iter().copied().fold(0.0, f64::max);
-        // Weights: softmax for the smooth max, uniform for the average.
-        let weights: Vec<f64> = match agg {
-            FootprintAggregation::Average => vec![1.0 / n_s as f64; n_s],
-            FootprintAggregation::SmoothMax => {
-                let e: Vec<f64> = vals.iter().map(|v| (sharpness * (v - peak)).exp()).collect();
-                let sum: f64 = e.iter().sum();
-                e.iter().map(|x| x / sum).collect()
-            }
-        };
-        let value = match agg {
-            FootprintAggregation::Average => vals.iter().sum::<f64>() / n_s as f64,
-            // Log-mean-exp: between the mean and the max, equal to both for a uniform field.
-            FootprintAggregation::SmoothMax => {
-                peak + (vals.iter().map(|v| (sharpness * (v - peak)).exp()).sum::<f64>() / n_s as f64).ln() / sharpness
-            }
-        };
-        let grad: Vector3<f64> = weights.iter().zip(&grads).map(|(w, g)| g * *w).sum();
-        // Gauss-Newton curvature of each sample (R = r^2 gives grad grad^T / (2 R)), plus for the
-        // smooth max the (PSD) spread of the sample gradients.
-        let mut hess = Matrix3::zeros();
-        for ((w, g), v) in weights.iter().zip(&grads).zip(&vals) {
-            hess += g * g.transpose() * (w / (2.0 * v.max(1e-3)));
-            if agg == FootprintAggregation::SmoothMax {
-                let d = g - grad;
-                hess += d * d.transpose() * (w * sharpness);
-            }
-        }
-        FootprintRisk { value, peak, grad, hess }
+        FootprintRisk { total: aggregate(&tv, &tg, agg, sharpness), agents: aggregate(&av, &ag, agg, sharpness) }
     }
 }
 

@@ -13,5 +13,6 @@ pub mod model;
 pub mod qp;
 pub mod route;
 pub mod scp;
+pub mod setup;
 
-pub use scp::{plan, Plan, PlanStatus, Problem};
+pub use scp::{plan, Plan, PlanStatus, Problem, SpeedTarget};

@@ -4,7 +4,9 @@
 //! the persistent solver through its update functions (presolve off, structural zeros kept).
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 
 /// Triplets (row, col, value) in emission order.
 #[derive(Debug, Clone, Default)]
@@ -157,13 +159,18 @@ impl QpSolver {
             let (pp, ap) = (self.p_pattern.as_ref().unwrap(), self.a_pattern.as_ref().unwrap());
             let (pv, av) = (pp.values(&qp.p), ap.values(&qp.a));
             let s = self.solver.as_mut().unwrap();
-            s.update_P(&pv).and_then(|_| s.update_A(&av)).and_then(|_| s.update_q(&qp.q)).and_then(|_| s.update_b(&qp.b)).map_err(|e| QpFailure(format!("data update rejected: {e}")))?;
+            s.update_P(&pv)
+                .and_then(|_| s.update_A(&av))
+                .and_then(|_| s.update_q(&qp.q))
+                .and_then(|_| s.update_b(&qp.b))
+                .map_err(|e| QpFailure(format!("data update rejected: {e}")))?;
         } else {
             let pp = Pattern::new(qp.n, qp.n, &qp.p);
             let ap = Pattern::new(m, qp.n, &qp.a);
             let (pm, am) = (pp.matrix(pp.values(&qp.p)), ap.matrix(ap.values(&qp.a)));
             let cones = [SupportedConeT::ZeroConeT(qp.n_eq), SupportedConeT::NonnegativeConeT(m - qp.n_eq)];
-            let solver = DefaultSolver::new(&pm, &qp.q, &am, &qp.b, &cones, settings(self.max_iter)).map_err(|e| QpFailure(format!("setup failed: {e}")))?;
+            let solver = DefaultSolver::new(&pm, &qp.q, &am, &qp.b, &cones, settings(self.max_iter))
+                .map_err(|e| QpFailure(format!("setup failed: {e}")))?;
             self.solver = Some(solver);
             self.p_pattern = Some(pp);
             self.a_pattern = Some(ap);

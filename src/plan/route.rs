@@ -40,7 +40,8 @@ impl RouteProfile {
     /// Profiles `reference` on `map` (without a map the extents are unbounded).
     pub fn new(map: &Map, reference: &Polyline, comfort_lat_accel: f64) -> RouteProfile {
         let n = (reference.length() / STEP).ceil() as usize + 1;
-        let (mut left, mut right, mut speed_cap) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut left, mut right, mut speed_cap) =
+            (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
         for k in 0..n {
             let s = (k as f64 * STEP).min(reference.length());
             let p = reference.point_at(s);

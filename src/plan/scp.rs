@@ -21,6 +21,17 @@ use crate::config::{PlanParams, VehicleParams};
 use crate::field::Field;
 use crate::geometry::{heading, wrap_angle, Vec2};
 
+/// Speed behaviour of the route follower that seeds the SCP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedTarget {
+    /// Track the desired speed (capped on curves).
+    Desired,
+    /// Brake to a stop at the fallback deceleration.
+    Brake,
+    /// Come to a stop within this distance [m].
+    StopWithin(f64),
+}
+
 /// One planning problem: everything the optimiser reads.
 pub struct Problem<'a> {
     /// Initial state (rear axle).
@@ -79,6 +90,9 @@ pub struct Plan {
     /// The aggregated footprint risk and its largest sample, per state.
     pub footprint_risk: Vec<f64>,
     pub peak_risk: Vec<f64>,
+    /// The same for the agents' part of the field alone (MAF + VRF), which the risk budget bounds.
+    pub agent_risk: Vec<f64>,
+    pub agent_peak_risk: Vec<f64>,
     /// What happened beyond the status: soft limits active at the start, trust-region events,
     /// the reason for a fallback.
     pub notes: Vec<String>,
@@ -120,9 +134,12 @@ impl Problem<'_> {
         self.params.steps
     }
 
-    fn step_data(&self, x: &State) -> StepData {
+    /// Data of state `x` at step `k`.
+    fn step_data(&self, k: usize, x: &State) -> StepData {
         let p = self.params;
-        let risk = self.footprint.risk(self.field, x[0], x[1], x[YAW], p.footprint_aggregation, p.smooth_max_sharpness);
+        let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
+        let risk =
+            self.footprint.risk(self.field, x[0], x[1], x[YAW], tau, p.footprint_aggregation, p.smooth_max_sharpness);
         let c = self.footprint.center(x[0], x[1], x[YAW]);
         let rp = self.route.project(c);
         let e = rp.normal.dot(&(c - rp.point));
@@ -142,19 +159,30 @@ impl Problem<'_> {
         StepData { risk, rp, e, e_grad, e_lo, e_hi, yaw_ref, v_ref }
     }
 
-    /// Soft-limit violations of a state: speed, steering, corridor.
-    fn violations(&self, x: &State, d: &StepData) -> [f64; 3] {
+    /// Soft-limit violations of a state: speed, steering, corridor, risk budget.
+    fn violations(&self, x: &State, d: &StepData) -> [f64; 4] {
         let v = self.vehicle;
         [
             (x[V] - v.max_speed).max(v.min_speed - x[V]).max(0.0),
             (x[STEER].abs() - v.max_steer).max(0.0),
             (d.e - d.e_hi).max(d.e_lo - d.e).max(0.0),
+            (d.risk.agents.value - self.params.risk_budget).max(0.0),
         ]
+    }
+
+    /// Linear and quadratic penalty of slack j.
+    fn slack_weights(&self, j: usize) -> (f64, f64) {
+        let p = self.params;
+        match j {
+            2 => (p.road_slack_linear, p.road_slack_quadratic),
+            3 => (p.risk_slack_linear, p.risk_slack_quadratic),
+            _ => (p.slack_linear, p.slack_quadratic),
+        }
     }
 
     fn evaluate(&self, us: Vec<Input>) -> Trajectory {
         let xs = self.model.rollout(&self.x0, &us, self.params.dt);
-        let steps: Vec<StepData> = xs.iter().map(|x| self.step_data(x)).collect();
+        let steps: Vec<StepData> = xs.iter().enumerate().map(|(k, x)| self.step_data(k, x)).collect();
         let cost = self.cost(&xs, &us, &steps);
         Trajectory { xs, us, steps, cost }
     }
@@ -165,8 +193,10 @@ impl Problem<'_> {
         let mut c = CostBreakdown::default();
         for k in 1..=n {
             let (x, d) = (&xs[k], &steps[k]);
-            c.risk += p.w_risk * d.risk.value;
-            let track = p.w_lateral * d.e * d.e + p.w_heading * (x[YAW] - d.yaw_ref).powi(2) + p.w_speed * (x[V] - d.v_ref).powi(2);
+            c.risk += p.w_risk * d.risk.total.value;
+            let track = p.w_lateral * d.e * d.e
+                + p.w_heading * (x[YAW] - d.yaw_ref).powi(2)
+                + p.w_speed * (x[V] - d.v_ref).powi(2);
             if k == n {
                 c.terminal += p.terminal_factor * track;
             } else {
@@ -175,8 +205,9 @@ impl Problem<'_> {
             c.tracking += p.w_steer * x[STEER] * x[STEER];
         }
         for k in 0..=n {
-            for v in self.violations(&xs[k], &steps[k]) {
-                c.slack += p.slack_linear * v + p.slack_quadratic * v * v;
+            for (j, v) in self.violations(&xs[k], &steps[k]).into_iter().enumerate() {
+                let (l, q) = self.slack_weights(j);
+                c.slack += l * v + q * v * v;
             }
         }
         let mut prev = self.u_prev;
@@ -190,33 +221,65 @@ impl Problem<'_> {
     }
 
     /// Inputs of a simple route follower: pure pursuit on the reference and a proportional
-    /// speed controller toward `speed(v_ref)` (the desired speed, or zero for braking).
-    pub fn follow_route(&self, braking: bool) -> Vec<Input> {
+    /// speed controller toward the target (the desired speed, braking, or a stop within a
+    /// distance).
+    pub fn follow_route(&self, target: SpeedTarget) -> Vec<Input> {
         let (p, v) = (self.params, self.vehicle);
         let mut x = self.x0;
+        let mut travelled = 0.0;
         let mut us = Vec::with_capacity(self.n());
-        for _ in 0..self.n() {
-            let d = self.step_data(&x);
+        for k in 0..self.n() {
+            let d = self.step_data(k, &x);
             let look = (2.0 + 0.8 * x[V]).max(4.0);
-            let target = self.route.reference.point_at(d.rp.s + look);
-            let rel = target - Vec2::new(x[0], x[1]);
+            let goal = self.route.reference.point_at(d.rp.s + look);
+            let rel = goal - Vec2::new(x[0], x[1]);
             let alpha = wrap_angle(rel.y.atan2(rel.x) - x[YAW]);
-            let steer_goal = (2.0 * self.model.wheelbase * alpha.sin() / rel.norm().max(1e-3)).atan().clamp(-v.max_steer, v.max_steer);
+            let steer_goal = (2.0 * self.model.wheelbase * alpha.sin() / rel.norm().max(1e-3))
+                .atan()
+                .clamp(-v.max_steer, v.max_steer);
             let w = ((steer_goal - x[STEER]) / p.dt).clamp(-v.max_steer_rate, v.max_steer_rate);
-            let a = if braking {
-                if x[V] > 0.0 {
-                    (-x[V] / p.dt).max(-p.fallback_decel)
-                } else {
-                    0.0
+            let brake = |v_goal: f64| ((v_goal - x[V]) / p.dt).clamp(-p.fallback_decel, 0.0);
+            let a = match target {
+                SpeedTarget::Desired => (d.v_ref - x[V]).clamp(v.min_accel, v.max_accel),
+                SpeedTarget::Brake => brake(0.0),
+                SpeedTarget::StopWithin(dist) => {
+                    // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
+                    let left = (dist - travelled).max(0.0);
+                    let b = (x[V] * x[V] / (2.0 * (dist - travelled).max(0.5))).clamp(0.5, -v.min_accel);
+                    let v_goal = (2.0 * b * left).sqrt().min(d.v_ref);
+                    ((v_goal - x[V]) / p.dt).clamp(v.min_accel, v.max_accel)
                 }
-            } else {
-                (1.0 * (d.v_ref - x[V])).clamp(v.min_accel, v.max_accel)
             };
             let u = Input::new(a, w);
-            x = self.model.step(&x, &u, p.dt);
+            let next = self.model.step(&x, &u, p.dt);
+            travelled += (next.fixed_rows::<2>(0) - x.fixed_rows::<2>(0)).norm();
+            x = next;
             us.push(u);
         }
         us
+    }
+
+    /// Initial guesses: following the route at the desired speed, and, if that breaks the risk
+    /// budget, stopping short of the first step that does (the yielding alternative). The SCP
+    /// starts from the cheaper; a local method cannot switch between passing and yielding itself.
+    fn initial_guesses(&self) -> Vec<Trajectory> {
+        let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
+        let first_over = go.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget);
+        let mut out = vec![];
+        if let Some(k) = first_over {
+            let dist: f64 =
+                go.xs.windows(2).take(k).map(|w| (w[1].fixed_rows::<2>(0) - w[0].fixed_rows::<2>(0)).norm()).sum();
+            let stop = self.evaluate(self.follow_route(SpeedTarget::StopWithin((dist - 1.0).max(0.0))));
+            out.push(stop);
+        }
+        out.push(go);
+        out
+    }
+
+    /// The trajectory of `inputs` from the initial state, reported like a plan (status
+    /// `MaxIterations`, no SCP iterations): for comparing other controllers on the same terms.
+    pub fn assess(&self, inputs: Vec<Input>) -> Plan {
+        plan_from(&self.evaluate(inputs), self, PlanStatus::MaxIterations, (0, 0, 0), Instant::now(), vec![])
     }
 
     /// Builds the QP around `t` with trust-region radii `(da, dw)`; returns it with the point
@@ -226,8 +289,8 @@ impl Problem<'_> {
         let n = self.n();
         let xo = |k: usize| 5 * k;
         let uo = |k: usize| 5 * (n + 1) + 2 * k;
-        let so = |k: usize, j: usize| 5 * (n + 1) + 2 * n + 3 * k + j;
-        let nz = 5 * (n + 1) + 2 * n + 3 * (n + 1);
+        let so = |k: usize, j: usize| 5 * (n + 1) + 2 * n + 4 * k + j;
+        let nz = 5 * (n + 1) + 2 * n + 4 * (n + 1);
         qp.n = nz;
         qp.n_eq = 5 * (n + 1);
         qp.p.clear();
@@ -242,8 +305,10 @@ impl Problem<'_> {
             let wf = if k == n { p.terminal_factor } else { 1.0 };
             let xi = Vector3::new(x[0], x[1], x[YAW]);
             let wl = p.w_lateral * wf;
-            let h: Matrix3<f64> = d.risk.hess * p.w_risk + d.e_grad * d.e_grad.transpose() * (2.0 * wl);
-            let g: Vector3<f64> = d.risk.grad * p.w_risk - d.risk.hess * xi * p.w_risk + d.e_grad * (2.0 * wl * (d.e - d.e_grad.dot(&xi)));
+            let r = &d.risk.total;
+            let h: Matrix3<f64> = r.hess * p.w_risk + d.e_grad * d.e_grad.transpose() * (2.0 * wl);
+            let g: Vector3<f64> =
+                r.grad * p.w_risk - r.hess * xi * p.w_risk + d.e_grad * (2.0 * wl * (d.e - d.e_grad.dot(&xi)));
             for i in 0..3 {
                 for j in i..3 {
                     let extra = if i == 2 && j == 2 { 2.0 * p.w_heading * wf } else { 0.0 };
@@ -258,7 +323,12 @@ impl Problem<'_> {
         }
         for k in 0..n {
             qp.p.push(uo(k), uo(k), 2.0 * (p.w_accel + p.w_jerk) + if k + 1 < n { 2.0 * p.w_jerk } else { 0.0 });
-            qp.p.push(uo(k) + 1, uo(k) + 1, 2.0 * (p.w_steer_rate + p.w_steer_rate_change) + if k + 1 < n { 2.0 * p.w_steer_rate_change } else { 0.0 });
+            qp.p.push(
+                uo(k) + 1,
+                uo(k) + 1,
+                2.0 * (p.w_steer_rate + p.w_steer_rate_change)
+                    + if k + 1 < n { 2.0 * p.w_steer_rate_change } else { 0.0 },
+            );
             if k == 0 {
                 qp.q[uo(0)] -= 2.0 * p.w_jerk * self.u_prev[0];
                 qp.q[uo(0) + 1] -= 2.0 * p.w_steer_rate_change * self.u_prev[1];
@@ -268,9 +338,10 @@ impl Problem<'_> {
             }
         }
         for k in 0..=n {
-            for j in 0..3 {
-                qp.p.push(so(k, j), so(k, j), 2.0 * p.slack_quadratic);
-                qp.q[so(k, j)] += p.slack_linear;
+            for j in 0..4 {
+                let (l, q) = self.slack_weights(j);
+                qp.p.push(so(k, j), so(k, j), 2.0 * q);
+                qp.q[so(k, j)] += l;
             }
         }
         // --- equalities: initial state and linearised dynamics
@@ -306,7 +377,9 @@ impl Problem<'_> {
         };
         for k in 0..n {
             let u = t.us[k];
-            for (j, lo, hi, r) in [(0, veh.min_accel, veh.max_accel, da), (1, -veh.max_steer_rate, veh.max_steer_rate, dw)] {
+            for (j, lo, hi, r) in
+                [(0, veh.min_accel, veh.max_accel, da), (1, -veh.max_steer_rate, veh.max_steer_rate, dw)]
+            {
                 let (mut l, mut h) = (lo.max(u[j] - r), hi.min(u[j] + r));
                 if l > h {
                     let m = u[j].clamp(lo, hi);
@@ -328,14 +401,22 @@ impl Problem<'_> {
             let g = d.e_grad;
             le(qp, &[(xo(k), g[0]), (xo(k) + 1, g[1]), (xo(k) + YAW, g[2]), (so(k, 2), -1.0)], d.e_hi - base);
             le(qp, &[(xo(k), -g[0]), (xo(k) + 1, -g[1]), (xo(k) + YAW, -g[2]), (so(k, 2), -1.0)], base - d.e_lo);
-            for j in 0..3 {
+            // Risk budget on the agents' part: R_a + g'(xi - xi_bar) <= budget + slack.
+            let ra = &d.risk.agents;
+            let rg = ra.grad;
+            le(
+                qp,
+                &[(xo(k), rg[0]), (xo(k) + 1, rg[1]), (xo(k) + YAW, rg[2]), (so(k, 3), -1.0)],
+                p.risk_budget - ra.value + rg.dot(&xi),
+            );
+            for j in 0..4 {
                 le(qp, &[(so(k, j), -1.0)], 0.0);
             }
             let viol = self.violations(x, d);
             for i in 0..5 {
                 z_bar[xo(k) + i] = x[i];
             }
-            for j in 0..3 {
+            for j in 0..4 {
                 z_bar[so(k, j)] = viol[j];
             }
         }
@@ -347,7 +428,14 @@ impl Problem<'_> {
     }
 }
 
-fn plan_from(t: &Trajectory, problem: &Problem<'_>, status: PlanStatus, stats: (usize, usize, usize), started: Instant, notes: Vec<String>) -> Plan {
+fn plan_from(
+    t: &Trajectory,
+    problem: &Problem<'_>,
+    status: PlanStatus,
+    stats: (usize, usize, usize),
+    started: Instant,
+    notes: Vec<String>,
+) -> Plan {
     Plan {
         status,
         iterations: stats.0,
@@ -357,8 +445,10 @@ fn plan_from(t: &Trajectory, problem: &Problem<'_>, status: PlanStatus, stats: (
         cost: t.cost,
         states: t.xs.iter().map(|x| [x[0], x[1], x[2], x[3], x[4]]).collect(),
         inputs: t.us.iter().map(|u| [u[0], u[1]]).collect(),
-        footprint_risk: t.steps.iter().map(|d| d.risk.value).collect(),
-        peak_risk: t.steps.iter().map(|d| d.risk.peak).collect(),
+        footprint_risk: t.steps.iter().map(|d| d.risk.total.value).collect(),
+        peak_risk: t.steps.iter().map(|d| d.risk.total.peak).collect(),
+        agent_risk: t.steps.iter().map(|d| d.risk.agents.value).collect(),
+        agent_peak_risk: t.steps.iter().map(|d| d.risk.agents.peak).collect(),
         notes: {
             let _ = problem;
             notes
@@ -374,22 +464,35 @@ pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver
     let mut notes = Vec::new();
     let veh = problem.vehicle;
     if problem.x0[V] > veh.max_speed {
-        notes.push(format!("start speed {:.2} m/s is above max_speed {:.2}: the limit is soft until it is met", problem.x0[V], veh.max_speed));
+        notes.push(format!(
+            "start speed {:.2} m/s is above max_speed {:.2}: the limit is soft until it is met",
+            problem.x0[V], veh.max_speed
+        ));
     }
     if problem.x0[STEER].abs() > veh.max_steer {
-        notes.push(format!("start steering {:.3} rad is beyond max_steer {:.3}: the limit is soft until it is met", problem.x0[STEER], veh.max_steer));
+        notes.push(format!(
+            "start steering {:.3} rad is beyond max_steer {:.3}: the limit is soft until it is met",
+            problem.x0[STEER], veh.max_steer
+        ));
     }
-    let init: Vec<Input> = match warm {
-        Some(u) if u.len() == n => u.iter().map(|u| Input::new(u[0].clamp(veh.min_accel, veh.max_accel), u[1].clamp(-veh.max_steer_rate, veh.max_steer_rate))).collect(),
-        _ => problem.follow_route(false),
-    };
-    let mut best = problem.evaluate(init);
+    let mut candidates = problem.initial_guesses();
+    if let Some(u) = warm.filter(|u| u.len() == n) {
+        let clamped = u.iter().map(|u| {
+            Input::new(u[0].clamp(veh.min_accel, veh.max_accel), u[1].clamp(-veh.max_steer_rate, veh.max_steer_rate))
+        });
+        candidates.push(problem.evaluate(clamped.collect()));
+    }
+    // The cheapest start; ties keep the earlier candidate.
+    let mut best = candidates
+        .into_iter()
+        .reduce(|a, b| if b.cost.total < a.cost.total { b } else { a })
+        .expect("at least one initial guess");
     let (mut da, mut dw) = (p.trust_accel, p.trust_steer_rate);
     let (mut iterations, mut solves, mut failures) = (0, 0, 0);
     let mut qp = Qp::default();
     let mut status = PlanStatus::MaxIterations;
     while iterations < p.max_iterations {
-        if started.elapsed().as_secs_f64() * 1e3 > p.time_budget_ms {
+        if p.time_budget_ms > 0.0 && started.elapsed().as_secs_f64() * 1e3 > p.time_budget_ms {
             status = PlanStatus::TimeBudget;
             break;
         }
@@ -405,8 +508,15 @@ pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver
                 dw *= 0.5;
                 if failures >= p.max_failures {
                     notes.push(format!("{failures} QP failures: braking along the route"));
-                    let brake = problem.evaluate(problem.follow_route(true));
-                    return plan_from(&brake, problem, PlanStatus::Fallback, (iterations, solves, failures), started, notes);
+                    let brake = problem.evaluate(problem.follow_route(SpeedTarget::Brake));
+                    return plan_from(
+                        &brake,
+                        problem,
+                        PlanStatus::Fallback,
+                        (iterations, solves, failures),
+                        started,
+                        notes,
+                    );
                 }
                 continue;
             }

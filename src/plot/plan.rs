@@ -11,9 +11,16 @@ use crate::predict::Prediction;
 use crate::scene::Scenario;
 
 /// Draws a time series panel.
-fn panel(area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, title: &str, unit: &str, t: &[f64], y: &[f64], color: RGBColor) -> anyhow::Result<()> {
+fn panel(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    unit: &str,
+    t: &[f64],
+    y: &[f64],
+    color: RGBColor,
+) -> anyhow::Result<()> {
     let (mut lo, mut hi) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    if !(hi - lo > 1e-6) {
+    if (hi - lo).is_nan() || hi - lo <= 1e-6 {
         lo -= 1.0;
         hi += 1.0;
     }
@@ -32,7 +39,14 @@ fn panel(area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, title: &str
 }
 
 /// Renders the plan picture as SVG text.
-pub fn render(scenario: &Scenario, predictions: &[Prediction], layers: &Layers, footprint: &Footprint, plan: &Plan, dt: f64) -> anyhow::Result<String> {
+pub fn render(
+    scenario: &Scenario,
+    predictions: &[Prediction],
+    layers: &Layers,
+    footprint: &Footprint,
+    plan: &Plan,
+    dt: f64,
+) -> anyhow::Result<String> {
     let grid = layers.grid;
     let extent = grid.extent();
     let (w, h) = view_size(&extent, 760.0);
@@ -45,7 +59,10 @@ pub fn render(scenario: &Scenario, predictions: &[Prediction], layers: &Layers, 
         let (main, side) = root.split_horizontally(w + 80);
         let inside = drivable_mask(&scenario.map, &grid);
         let vmax = on_road_max(&layers.total, &inside);
-        let title = format!("{}: plan ({:?}, {} SCP iterations, {:.1} ms)", scenario.name, plan.status, plan.iterations, plan.solve_ms);
+        let title = format!(
+            "{}: plan ({:?}, {} SCP iterations, {:.1} ms)",
+            scenario.name, plan.status, plan.iterations, plan.solve_ms
+        );
         let mut chart = ChartBuilder::on(&main)
             .margin(10)
             .caption(title, ("sans-serif", 15))
@@ -53,15 +70,26 @@ pub fn render(scenario: &Scenario, predictions: &[Prediction], layers: &Layers, 
             .y_label_area_size(45)
             .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
             .map_err(pe)?;
-        chart.configure_mesh().disable_mesh().x_desc("x [m]").y_desc("y [m]").label_style(("sans-serif", 11)).draw().map_err(pe)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x [m]")
+            .y_desc("y [m]")
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(pe)?;
         draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
         draw_agents(&mut chart, &scenario.agents, predictions, 0.0)?;
         draw_ego(&mut chart, &scenario.ego)?;
-        let path: Vec<(f64, f64)> = plan.states.iter().map(|s| {
-            let c = footprint.center(s[0], s[1], s[2]);
-            (c.x, c.y)
-        }).collect();
+        let path: Vec<(f64, f64)> = plan
+            .states
+            .iter()
+            .map(|s| {
+                let c = footprint.center(s[0], s[1], s[2]);
+                (c.x, c.y)
+            })
+            .collect();
         let cyan = RGBColor(0, 255, 255);
         chart.draw_series(std::iter::once(PathElement::new(path, cyan.stroke_width(2)))).map_err(pe)?;
         for s in plan.states.iter().step_by(5) {

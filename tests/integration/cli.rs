@@ -105,3 +105,94 @@ fn config_command_prints_the_documented_defaults() {
     assert!(text.contains("k_v = 0.05") && text.contains("# s"));
     assert_eq!(planner::Config::parse("stdout", &text).unwrap(), planner::Config::default());
 }
+
+#[test]
+fn plan_command_writes_the_plan_and_its_picture() {
+    let out = temp_dir("plan");
+    let dump = out.with_extension("problem.json");
+    let r = planner()
+        .args(["--scenario", "scenarios/cut_in.toml", "--dump-problem"])
+        .arg(&dump)
+        .arg("--out")
+        .arg(&out)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap();
+    for key in [
+        "status",
+        "cost",
+        "iterations",
+        "qp_solves",
+        "solve_ms",
+        "states",
+        "inputs",
+        "peak_risk",
+        "agent_peak_risk",
+        "notes",
+    ] {
+        assert!(json.get(key).is_some(), "plan.json has {key}");
+    }
+    for term in ["risk", "effort", "smoothness", "tracking", "terminal", "slack", "total"] {
+        assert!(json["cost"][term].is_f64(), "cost.{term}");
+    }
+    assert_eq!(json["states"].as_array().unwrap().len(), 51);
+    assert_eq!(json["inputs"].as_array().unwrap().len(), 50);
+    let svg = std::fs::read_to_string(out.join("plan.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("speed") && svg.contains("footprint risk"));
+    let problem: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&dump).unwrap()).unwrap();
+    assert_eq!(problem["initial_state"].as_array().unwrap().len(), 5);
+    let g = &problem["field_grid"];
+    assert_eq!(
+        problem["field"].as_array().unwrap().len() as u64,
+        g["nx"].as_u64().unwrap() * g["ny"].as_u64().unwrap()
+    );
+    assert!(problem["weights"]["w_risk"].is_f64() && problem["bounds"]["max_speed"].is_f64());
+
+    // `planner plan` is the same command.
+    let r = planner()
+        .args(["plan", "--scenario", "scenarios/cut_in.toml", "--out"])
+        .arg(&out)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(r.status.success());
+}
+
+#[test]
+fn planner_without_arguments_plans_the_bundled_scenario() {
+    let dir = temp_dir("default");
+    std::fs::create_dir_all(&dir).unwrap();
+    let r = planner().current_dir(&dir).output().unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stdout).contains("intersection_left_turn"));
+    assert!(dir.join("out/plan.json").exists() && dir.join("out/plan.svg").exists());
+}
+
+#[test]
+fn contradictory_plan_settings_exit_2() {
+    let dir = temp_dir("bad-plan");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (text, field) in [
+        ("[plan]\nsteps = 0\n", "plan.steps"),
+        ("[vehicle]\nmax_speed = -1.0\n", "vehicle.max_speed"),
+        ("[vehicle]\nmin_accel = 1.0\n", "vehicle.min_accel"),
+        ("[plan]\ndt = 0.0\n", "plan.dt"),
+    ] {
+        let cfg = dir.join("c.toml");
+        std::fs::write(&cfg, text).unwrap();
+        let r = planner()
+            .args(["--scenario", "scenarios/cut_in.toml", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.join("o"))
+            .current_dir(root())
+            .output()
+            .unwrap();
+        assert_eq!(r.status.code(), Some(2), "{text}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains("c.toml:2:") && err.contains(field), "{err}");
+    }
+}

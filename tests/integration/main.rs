@@ -4,4 +4,5 @@ mod cli;
 mod common;
 mod fields;
 mod inputs;
+mod plan;
 mod predict;

@@ -1,0 +1,70 @@
+//! Everything one plan needs, built from a scenario at time 0: predictions, the field, the route
+//! profile and the footprint; shared by the command line, the tests and the benches.
+
+use crate::config::Config;
+use crate::field::{EgoRoute, Field};
+use crate::predict::{predict_all, Prediction};
+use crate::scene::Scenario;
+
+use super::footprint::Footprint;
+use super::model::Bicycle;
+use super::route::RouteProfile;
+use super::scp::rear_axle_state;
+use super::Problem;
+
+/// The inputs of one plan.
+pub struct Setup {
+    pub scenario: Scenario,
+    pub cfg: Config,
+    pub predictions: Vec<Prediction>,
+    pub field: Field,
+    pub route: RouteProfile,
+    pub footprint: Footprint,
+}
+
+impl Setup {
+    pub fn new(scenario: Scenario, cfg: Config) -> Setup {
+        let predictions = predict_all(&scenario.map, &scenario.agents, 0.0, &cfg.prediction, None);
+        let ego = &scenario.ego;
+        let field = Field::build(
+            &scenario.map,
+            &scenario.agents,
+            &predictions,
+            Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
+            &cfg,
+        );
+        field.prepare_point_queries();
+        let route = RouteProfile::new(&scenario.map, &ego.reference, cfg.vehicle.comfort_lat_accel);
+        let p = &cfg.plan;
+        let footprint = Footprint::new(
+            ego.length,
+            ego.width,
+            ego.wheelbase / 2.0,
+            p.footprint_samples_long,
+            p.footprint_samples_lat,
+        );
+        Setup { scenario, cfg, predictions, field, route, footprint }
+    }
+
+    pub fn problem(&self) -> Problem<'_> {
+        let e = &self.scenario.ego;
+        Problem {
+            x0: rear_axle_state(
+                e.state.x,
+                e.state.y,
+                e.state.yaw,
+                e.state.v,
+                e.state.steer,
+                self.footprint.center_offset,
+            ),
+            u_prev: Default::default(),
+            model: Bicycle { wheelbase: e.wheelbase },
+            footprint: &self.footprint,
+            route: &self.route,
+            desired_speed: e.desired_speed,
+            field: &self.field,
+            vehicle: &self.cfg.vehicle,
+            params: &self.cfg.plan,
+        }
+    }
+}
