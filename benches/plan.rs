@@ -35,6 +35,20 @@ fn benches(c: &mut Criterion) {
     iters.sort();
     eprintln!("warm-started cycle: median {} QP solves, median {} interior-point iterations", solves[10], iters[10]);
     c.bench_function("mpc_cycle_n50", |b| b.iter(|| black_box(plan(&p1, Some(&warm), &mut solver))));
+
+    // The whole closed-loop replay of the same scenario (9 s of simulated time, 90 replans).
+    let sc = planner::io::scenario::load(std::path::Path::new(path)).expect("bench scenario");
+    let cfg = Config::default();
+    let mut group = c.benchmark_group("replay");
+    group.sample_size(10);
+    group.bench_function("replay_intersection_9s", |b| {
+        b.iter(|| {
+            black_box(
+                planner::sim::replay(&sc, &cfg, &planner::sim::ReplayOptions::default(), "bench").expect("replay"),
+            )
+        })
+    });
+    group.finish();
 }
 
 criterion_group! {

@@ -403,10 +403,18 @@ pub struct PlanParams {
     /// field at the planning time for every step. Default true (our choice: a static field makes
     /// the ego yield to where an agent was, not to where it will be).
     pub time_indexed_field: bool,
-    /// Risk budget: the footprint risk of the agents' part of the field (MAF + VRF) is kept at or
-    /// below this, softly [risk]. Default 60 (our choice: about a walking pedestrian's VRF 2 m
+    /// Risk budget: the footprint risk of the agents' part of the field (MAF + VRF) of the agents
+    /// not more than one ego length behind it is kept at or below this, softly [risk]. Risk from traffic behind stays in
+    /// the cost but does not push the ego (it would otherwise speed away from a follower). Default 60 (our choice: about a walking pedestrian's VRF 2 m
     /// ahead of it, or a car's MAF a third of the way along a 9 m/s path).
     pub risk_budget: f64,
+    /// Clearance kept between the ego's covering circles and the predicted agents' [m]. Default 0.3.
+    pub collision_margin: f64,
+    /// Agent modes at least this likely are kept out of (each agent's most likely mode always) [-]. Default 0.2.
+    pub collision_min_probability: f64,
+    /// Linear and quadratic penalties on intruding into a predicted agent [per m, per m^2]. Default 2e4, 2e4.
+    pub collision_slack_linear: f64,
+    pub collision_slack_quadratic: f64,
     /// Linear and quadratic penalties on exceeding the risk budget [per risk unit, per unit^2]. Default 20, 0.5.
     pub risk_slack_linear: f64,
     pub risk_slack_quadratic: f64,
@@ -417,13 +425,17 @@ pub struct PlanParams {
     pub footprint_aggregation: FootprintAggregation,
     /// Sharpness of the smooth max [1/risk]. Default 0.5 (within ln(samples)/0.5 = 5.4 of the max).
     pub smooth_max_sharpness: f64,
-    /// Margin kept from the drivable-area edge [m]. Default 0.2.
+    /// Margin kept from the drivable-area edge by the footprint centre's corridor, beyond half the
+    /// width [m]. Default 0.4 (covers the corners at heading errors up to about 10 degrees).
     pub road_margin: f64,
     /// Initial trust-region radii on acceleration [m/s^2] and steering rate [rad/s]. Default 3.0, 0.4.
     pub trust_accel: f64,
     pub trust_steer_rate: f64,
     /// SCP stops after this many iterations [-]. Default 6.
     pub max_iterations: usize,
+    /// ... or this many when warm-started from the previous cycle, as in the closed loop [-]. Default 1
+    /// (a real-time iteration: one convexified step per cycle from the shifted previous plan).
+    pub max_iterations_warm: usize,
     /// ... or when the relative cost decrease falls below this [-]. Default 1e-2.
     pub tolerance: f64,
     /// ... or after this much wall-clock time [ms]; 0 disables it. Default 0: a wall-clock budget
@@ -458,16 +470,21 @@ impl Default for PlanParams {
             road_slack_quadratic: 5000.0,
             time_indexed_field: true,
             risk_budget: 60.0,
+            collision_margin: 0.3,
+            collision_min_probability: 0.2,
+            collision_slack_linear: 2e4,
+            collision_slack_quadratic: 2e4,
             risk_slack_linear: 20.0,
             risk_slack_quadratic: 0.5,
             footprint_samples_long: 5,
             footprint_samples_lat: 3,
             footprint_aggregation: FootprintAggregation::SmoothMax,
             smooth_max_sharpness: 0.5,
-            road_margin: 0.2,
+            road_margin: 0.4,
             trust_accel: 3.0,
             trust_steer_rate: 0.4,
             max_iterations: 6,
+            max_iterations_warm: 1,
             tolerance: 1e-2,
             time_budget_ms: 0.0,
             max_failures: 3,
@@ -598,6 +615,8 @@ impl Config {
             ("plan.road_slack_linear", pl.road_slack_linear),
             ("plan.road_slack_quadratic", pl.road_slack_quadratic),
             ("plan.risk_budget", pl.risk_budget),
+            ("plan.collision_slack_linear", pl.collision_slack_linear),
+            ("plan.collision_slack_quadratic", pl.collision_slack_quadratic),
         ] {
             if x <= 0.0 {
                 return Err(src.error(name, format!("expected a positive number, found {x}")));
@@ -618,6 +637,8 @@ impl Config {
             ("plan.road_margin", pl.road_margin),
             ("plan.tolerance", pl.tolerance),
             ("plan.time_budget_ms", pl.time_budget_ms),
+            ("plan.collision_margin", pl.collision_margin),
+            ("plan.collision_min_probability", pl.collision_min_probability),
             ("plan.risk_slack_linear", pl.risk_slack_linear),
             ("plan.risk_slack_quadratic", pl.risk_slack_quadratic),
         ] {
@@ -640,6 +661,9 @@ impl Config {
         }
         if pl.qp_max_iterations == 0 {
             return Err(src.error("plan.qp_max_iterations", "expected at least 1 interior-point iteration"));
+        }
+        if pl.max_iterations_warm == 0 {
+            return Err(src.error("plan.max_iterations_warm", "expected at least 1 iteration"));
         }
         if pl.max_iterations == 0 {
             return Err(src.error("plan.max_iterations", "expected at least 1 iteration"));

@@ -15,6 +15,7 @@ pub mod plan;
 pub mod plot;
 pub mod predict;
 pub mod scene;
+pub mod sim;
 
 pub use config::Config;
 pub use error::InputError;

@@ -2,6 +2,7 @@
 
 mod field;
 pub mod plan;
+mod replay;
 
 use std::path::{Path, PathBuf};
 
@@ -29,6 +30,8 @@ pub struct Cli {
 pub enum Command {
     /// Plan the ego trajectory with the risk-aware MPC: DIR/plan.json and DIR/plan.svg (the default).
     Plan(plan::PlanArgs),
+    /// Closed-loop replay: DIR/report.json, steps.csv, replay.svg, replay-animated.svg.
+    Replay(replay::ReplayArgs),
     /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
     Field(field::FieldArgs),
     /// Print the default configuration (every parameter with unit, default and source).
@@ -40,6 +43,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         None => plan::run(&cli.plan),
         Some(Command::Plan(a)) => plan::run(&a),
         Some(Command::Field(a)) => field::run(&a),
+        Some(Command::Replay(a)) => replay::run(&a),
         Some(Command::Config) => {
             print!("{}", planner::config::DEFAULT_TOML);
             Ok(())

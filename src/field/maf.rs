@@ -31,6 +31,8 @@ pub struct ModeField {
     /// The mode's timeline: prediction times and the arc length reached at each [s, m].
     times: Vec<f64>,
     stations: Vec<f64>,
+    /// The timeline's step when it is uniform, else 0.
+    uniform_step: f64,
     /// Total path length s_pt [m].
     pub s_pt: f64,
     /// Arc-length-weighted mean |curvature| [1/m].
@@ -84,6 +86,20 @@ pub fn aggregated_mass(p: &MafParams, m_v: f64, t: f64, stations: &[f64], speeds
     m_v * t * integral / total
 }
 
+/// The common step of a mode's timeline, or 0 when the steps differ.
+fn uniform_step(points: &[crate::predict::ModePoint]) -> f64 {
+    if points.len() < 2 {
+        return 0.0;
+    }
+    let h = points[1].t - points[0].t;
+    let uniform = h > 0.0 && points.windows(2).all(|w| ((w[1].t - w[0].t) - h).abs() < 1e-9);
+    if uniform {
+        h
+    } else {
+        0.0
+    }
+}
+
 impl ModeField {
     /// The field of `mode` for an agent of mass `m_v` and type factor `t`; `None` when the mode
     /// does not move (s_pt = 0 makes a(s) vanish).
@@ -127,6 +143,7 @@ impl ModeField {
             tube,
             shapes,
             times: mode.points.iter().map(|m| m.t).collect(),
+            uniform_step: uniform_step(&mode.points),
             stations,
             s_pt,
             kappa_bar,
@@ -182,7 +199,13 @@ impl ModeField {
 
     /// Arc length the agent has reached `tau` seconds into the prediction (the path end after it).
     pub fn station_at(&self, tau: f64) -> f64 {
-        let i = self.times.partition_point(|&t| t <= tau);
+        // Uniform timelines (every built-in predictor) index directly; others search.
+        let n = self.times.len();
+        let i = if n >= 2 && self.uniform_step > 0.0 {
+            (((tau - self.times[0]) / self.uniform_step).floor().max(-1.0) + 1.0).min(n as f64) as usize
+        } else {
+            self.times.partition_point(|&t| t <= tau)
+        };
         if i == 0 {
             return 0.0;
         }

@@ -118,6 +118,8 @@ struct PointIndex {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Split {
     pub agents: (f64, Vec2),
+    /// Agents left out by a selection (zero without one).
+    pub others: (f64, Vec2),
     pub road: (f64, Vec2),
 }
 
@@ -209,7 +211,7 @@ impl Field {
     /// R(p) and its analytic gradient.
     pub fn value_grad(&self, p: Vec2) -> (f64, Vec2) {
         let s = self.value_grad_split(p);
-        (s.agents.0 + s.road.0, s.agents.1 + s.road.1)
+        (s.agents.0 + s.others.0 + s.road.0, s.agents.1 + s.others.1 + s.road.1)
     }
 
     /// R(p) split into the agents' part (MAF and VRF) and the road's (RPF), with gradients.
@@ -223,16 +225,25 @@ impl Field {
     /// wider, conservative sigma), and each VRF kernel moves along its VRU's velocity. The road
     /// does not move. `None` is the paper's field at the prediction time.
     pub fn value_grad_split_at(&self, p: Vec2, tau: Option<f64>) -> Split {
+        self.value_grad_split_masked(p, tau, None)
+    }
+
+    /// As [`Field::value_grad_split_at`], with the agents split by `selected` (indexed like
+    /// `self.agents`): selected agents go to `agents`, the rest to `others`.
+    pub fn value_grad_split_masked(&self, p: Vec2, tau: Option<f64>, selected: Option<&[bool]>) -> Split {
         let mut agents = (0.0, Vec2::zeros());
+        let mut others = (0.0, Vec2::zeros());
+        let pick = |i: usize| selected.is_none_or(|m| m.get(i).copied().unwrap_or(true));
         let mut road = (self.road.as_ref().map_or(0.0, |r| r.off_road(p)), Vec2::zeros());
-        for a in &self.agents {
+        for (i, a) in self.agents.iter().enumerate() {
             if let Component::Vrf(f) = &a.component {
                 let (fv, fg) = match tau {
                     Some(t) => f.at_time(t).value_grad(p),
                     None => f.value_grad(p),
                 };
-                agents.0 += fv;
-                agents.1 += fg;
+                let acc = if pick(i) { &mut agents } else { &mut others };
+                acc.0 += fv;
+                acc.1 += fg;
             }
         }
         let idx = self.point_index();
@@ -242,8 +253,9 @@ impl Field {
                     let m = &modes[mode as usize];
                     if tau.is_none_or(|t| m.foot_station(foot) >= m.station_at(t)) {
                         let (fv, fg) = m.value_grad_at(p, foot);
-                        agents.0 += fv;
-                        agents.1 += fg;
+                        let acc = if pick(agent as usize) { &mut agents } else { &mut others };
+                        acc.0 += fv;
+                        acc.1 += fg;
                     }
                 }
             }
@@ -254,7 +266,7 @@ impl Field {
                 road.1 += fg;
             }
         });
-        Split { agents, road }
+        Split { agents, others, road }
     }
 
     /// Rasterises every component into `layers` (cleared first).

@@ -34,7 +34,7 @@ pub struct Aggregate {
     pub hess: Matrix3<f64>,
 }
 
-/// The footprint risk of the whole field, and of the agents' part alone (MAF + VRF).
+/// The footprint risk of the whole field, and of the (selected) agents' part alone (MAF + VRF).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FootprintRisk {
     pub total: Aggregate,
@@ -128,18 +128,34 @@ impl Footprint {
         agg: FootprintAggregation,
         sharpness: f64,
     ) -> FootprintRisk {
+        self.risk_selected(field, x, y, yaw, tau, None, agg, sharpness)
+    }
+
+    /// As [`Footprint::risk`], the agents' part counting only the agents `selected` marks.
+    #[allow(clippy::too_many_arguments)]
+    pub fn risk_selected(
+        &self,
+        field: &Field,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        tau: Option<f64>,
+        selected: Option<&[bool]>,
+        agg: FootprintAggregation,
+        sharpness: f64,
+    ) -> FootprintRisk {
         let (h, n) = (heading(yaw), left_normal(heading(yaw)));
         let n_s = self.samples.len();
         let (mut tv, mut tg, mut av, mut ag) =
             (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
         for b in &self.samples {
             let p = v2(x, y) + h * b.x + n * b.y;
-            let s = field.value_grad_split_at(p, tau);
+            let s = field.value_grad_split_masked(p, tau, selected);
             // dp/dyaw for a body point b = b.x n - b.y h.
             let dp_dyaw = n * b.x - h * b.y;
             let pose = |g: Vec2| Vector3::new(g.x, g.y, g.dot(&dp_dyaw));
-            tv.push(s.agents.0 + s.road.0);
-            tg.push(pose(s.agents.1 + s.road.1));
+            tv.push(s.agents.0 + s.others.0 + s.road.0);
+            tg.push(pose(s.agents.1 + s.others.1 + s.road.1));
             av.push(s.agents.0);
             ag.push(pose(s.agents.1));
         }

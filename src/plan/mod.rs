@@ -10,6 +10,7 @@
 
 pub mod footprint;
 pub mod model;
+pub mod obstacles;
 pub mod qp;
 pub mod route;
 pub mod scp;

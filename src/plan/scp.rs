@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use super::footprint::{Footprint, FootprintRisk};
 use super::model::{Bicycle, Input, InputJac, State, StateJac, STEER, V, YAW};
+use super::obstacles::Obstacles;
 use super::qp::{Qp, QpSolver};
 use super::route::{RoutePoint, RouteProfile};
 use crate::config::{PlanParams, VehicleParams};
@@ -43,8 +44,33 @@ pub struct Problem<'a> {
     pub route: &'a RouteProfile,
     pub desired_speed: f64,
     pub field: &'a Field,
+    /// Predicted agent occupancy per step (kept out of with a margin).
+    pub obstacles: &'a Obstacles,
+    /// Current position of each scenario agent (indexed like the scenario's agents; absent ones
+    /// far away), to tell agents ahead from agents behind.
+    pub agent_positions: &'a [Vec2],
     pub vehicle: &'a VehicleParams,
     pub params: &'a PlanParams,
+}
+
+/// Slack variables per step: speed, steering, corridor, risk budget, collision.
+const SLACKS: usize = 5;
+
+/// Collision rows per step in the QP (the most critical ego-agent circle pairs).
+const COLLISION_ROWS: usize = 2;
+/// Pairs farther apart than this [m] get no row.
+const COLLISION_REACH: f64 = 6.0;
+
+/// A linearised keep-out pair: ego circle `i` against an agent circle.
+#[derive(Debug, Clone, Copy)]
+struct KeepOut {
+    /// Offset of the ego circle ahead of the rear axle [m].
+    offset: f64,
+    /// Unit normal from the agent circle to the ego circle.
+    normal: Vec2,
+    agent: Vec2,
+    /// Required centre distance: radii plus margin.
+    clearance: f64,
 }
 
 /// How a plan ended.
@@ -120,6 +146,9 @@ struct StepData {
     /// Reference heading (unwrapped to the state's yaw) and speed.
     yaw_ref: f64,
     v_ref: f64,
+    /// The most critical keep-out pairs and the worst intrusion over all pairs.
+    keep_out: Vec<KeepOut>,
+    intrusion: f64,
 }
 
 struct Trajectory {
@@ -138,8 +167,17 @@ impl Problem<'_> {
     fn step_data(&self, k: usize, x: &State) -> StepData {
         let p = self.params;
         let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
-        let risk =
-            self.footprint.risk(self.field, x[0], x[1], x[YAW], tau, p.footprint_aggregation, p.smooth_max_sharpness);
+        let ahead = self.ahead();
+        let risk = self.footprint.risk_selected(
+            self.field,
+            x[0],
+            x[1],
+            x[YAW],
+            tau,
+            Some(&ahead),
+            p.footprint_aggregation,
+            p.smooth_max_sharpness,
+        );
         let c = self.footprint.center(x[0], x[1], x[YAW]);
         let rp = self.route.project(c);
         let e = rp.normal.dot(&(c - rp.point));
@@ -156,17 +194,59 @@ impl Problem<'_> {
         }
         let yaw_ref = x[YAW] + wrap_angle(rp.heading - x[YAW]);
         let v_ref = self.desired_speed.min(self.route.speed_cap(rp.s)).min(self.vehicle.max_speed);
-        StepData { risk, rp, e, e_grad, e_lo, e_hi, yaw_ref, v_ref }
+        let (keep_out, intrusion) = self.keep_out(k, x);
+        StepData { risk, rp, e, e_grad, e_lo, e_hi, yaw_ref, v_ref, keep_out, intrusion }
     }
 
-    /// Soft-limit violations of a state: speed, steering, corridor, risk budget.
-    fn violations(&self, x: &State, d: &StepData) -> [f64; 4] {
+    /// Which agents the risk budget covers: those not more than one ego length behind the ego's
+    /// rear at the planning instant (the field's agents in order); alongside and ahead count. Risk from traffic behind is the follower's to manage; it
+    /// stays in the cost but does not push the ego.
+    fn ahead(&self) -> Vec<bool> {
+        let c = self.footprint.center(self.x0[0], self.x0[1], self.x0[YAW]);
+        let h = heading(self.x0[YAW]);
+        let behind = -1.5 * self.footprint.length;
+        self.field
+            .agents
+            .iter()
+            .map(|a| self.agent_positions.get(a.agent).is_none_or(|p| (p - c).dot(&h) > behind))
+            .collect()
+    }
+
+    /// The keep-out pairs of state `x` at step `k`: the `COLLISION_ROWS` closest (within reach),
+    /// and the largest intrusion of any pair.
+    fn keep_out(&self, k: usize, x: &State) -> (Vec<KeepOut>, f64) {
+        let Some(circles) = self.obstacles.steps.get(k) else { return (vec![], 0.0) };
+        let (offsets, r_ego) = super::obstacles::cover(self.footprint.length, self.footprint.width);
+        let h = heading(x[YAW]);
+        let mut pairs: Vec<(f64, KeepOut)> = Vec::new();
+        let mut intrusion: f64 = 0.0;
+        for o in &offsets {
+            let offset = self.footprint.center_offset + o;
+            let c = Vec2::new(x[0], x[1]) + h * offset;
+            for a in circles {
+                let d = c - a.c;
+                let dist = d.norm();
+                let clearance = r_ego + a.r + self.params.collision_margin;
+                intrusion = intrusion.max(clearance - dist);
+                if dist - clearance < COLLISION_REACH {
+                    let normal = if dist > 1e-6 { d / dist } else { -h };
+                    pairs.push((dist - clearance, KeepOut { offset, normal, agent: a.c, clearance }));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        (pairs.into_iter().take(COLLISION_ROWS).map(|p| p.1).collect(), intrusion.max(0.0))
+    }
+
+    /// Soft-limit violations of a state: speed, steering, corridor, risk budget, collision.
+    fn violations(&self, x: &State, d: &StepData) -> [f64; SLACKS] {
         let v = self.vehicle;
         [
             (x[V] - v.max_speed).max(v.min_speed - x[V]).max(0.0),
             (x[STEER].abs() - v.max_steer).max(0.0),
             (d.e - d.e_hi).max(d.e_lo - d.e).max(0.0),
             (d.risk.agents.value - self.params.risk_budget).max(0.0),
+            d.intrusion,
         ]
     }
 
@@ -176,6 +256,7 @@ impl Problem<'_> {
         match j {
             2 => (p.road_slack_linear, p.road_slack_quadratic),
             3 => (p.risk_slack_linear, p.risk_slack_quadratic),
+            4 => (p.collision_slack_linear, p.collision_slack_quadratic),
             _ => (p.slack_linear, p.slack_quadratic),
         }
     }
@@ -264,7 +345,8 @@ impl Problem<'_> {
     /// starts from the cheaper; a local method cannot switch between passing and yielding itself.
     fn initial_guesses(&self) -> Vec<Trajectory> {
         let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
-        let first_over = go.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget);
+        let first_over =
+            go.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget || d.intrusion > 0.0);
         let mut out = vec![];
         if let Some(k) = first_over {
             let dist: f64 =
@@ -289,8 +371,8 @@ impl Problem<'_> {
         let n = self.n();
         let xo = |k: usize| 5 * k;
         let uo = |k: usize| 5 * (n + 1) + 2 * k;
-        let so = |k: usize, j: usize| 5 * (n + 1) + 2 * n + 4 * k + j;
-        let nz = 5 * (n + 1) + 2 * n + 4 * (n + 1);
+        let so = |k: usize, j: usize| 5 * (n + 1) + 2 * n + SLACKS * k + j;
+        let nz = 5 * (n + 1) + 2 * n + SLACKS * (n + 1);
         qp.n = nz;
         qp.n_eq = 5 * (n + 1);
         qp.p.clear();
@@ -338,7 +420,7 @@ impl Problem<'_> {
             }
         }
         for k in 0..=n {
-            for j in 0..4 {
+            for j in 0..SLACKS {
                 let (l, q) = self.slack_weights(j);
                 qp.p.push(so(k, j), so(k, j), 2.0 * q);
                 qp.q[so(k, j)] += l;
@@ -409,14 +491,29 @@ impl Problem<'_> {
                 &[(xo(k), rg[0]), (xo(k) + 1, rg[1]), (xo(k) + YAW, rg[2]), (so(k, 3), -1.0)],
                 p.risk_budget - ra.value + rg.dot(&xi),
             );
-            for j in 0..4 {
+            // Keep-out: n'(c(xi) - c_agent) >= clearance - slack, c linearised in (x, y, yaw);
+            // unused rows keep the layout with zero coefficients.
+            for slot in 0..COLLISION_ROWS {
+                match d.keep_out.get(slot) {
+                    Some(ko) => {
+                        let dc_dyaw = Vec2::new(-x[YAW].sin(), x[YAW].cos()) * ko.offset;
+                        let g = Vector3::new(ko.normal.x, ko.normal.y, ko.normal.dot(&dc_dyaw));
+                        let c = Vec2::new(x[0], x[1]) + heading(x[YAW]) * ko.offset;
+                        let dist_bar = ko.normal.dot(&(c - ko.agent));
+                        let rhs = -ko.clearance + dist_bar - g.dot(&xi);
+                        le(qp, &[(xo(k), -g[0]), (xo(k) + 1, -g[1]), (xo(k) + YAW, -g[2]), (so(k, 4), -1.0)], rhs);
+                    }
+                    None => le(qp, &[(xo(k), 0.0), (xo(k) + 1, 0.0), (xo(k) + YAW, 0.0), (so(k, 4), 0.0)], 1.0),
+                }
+            }
+            for j in 0..SLACKS {
                 le(qp, &[(so(k, j), -1.0)], 0.0);
             }
             let viol = self.violations(x, d);
             for i in 0..5 {
                 z_bar[xo(k) + i] = x[i];
             }
-            for j in 0..4 {
+            for j in 0..SLACKS {
                 z_bar[so(k, j)] = viol[j];
             }
         }
@@ -475,23 +572,34 @@ pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver
             problem.x0[STEER], veh.max_steer
         ));
     }
-    let mut candidates = problem.initial_guesses();
-    if let Some(u) = warm.filter(|u| u.len() == n) {
+    // A warm start that breaks no budget and touches no agent is kept as it is; otherwise the
+    // route follower and the yielding guess compete with it.
+    let warm_traj = warm.filter(|u| u.len() == n).map(|u| {
         let clamped = u.iter().map(|u| {
             Input::new(u[0].clamp(veh.min_accel, veh.max_accel), u[1].clamp(-veh.max_steer_rate, veh.max_steer_rate))
         });
-        candidates.push(problem.evaluate(clamped.collect()));
-    }
-    // The cheapest start; ties keep the earlier candidate.
-    let mut best = candidates
-        .into_iter()
-        .reduce(|a, b| if b.cost.total < a.cost.total { b } else { a })
-        .expect("at least one initial guess");
+        problem.evaluate(clamped.collect())
+    });
+    let clean = |t: &Trajectory| t.steps.iter().all(|d| d.intrusion <= 0.0 && d.risk.agents.value <= p.risk_budget);
+    let max_iterations =
+        if warm_traj.is_some() { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
+    let mut best = match warm_traj {
+        Some(t) if clean(&t) => t,
+        other => {
+            let mut candidates = problem.initial_guesses();
+            candidates.extend(other);
+            // The cheapest start; ties keep the earlier candidate.
+            candidates
+                .into_iter()
+                .reduce(|a, b| if b.cost.total < a.cost.total { b } else { a })
+                .expect("at least one initial guess")
+        }
+    };
     let (mut da, mut dw) = (p.trust_accel, p.trust_steer_rate);
     let (mut iterations, mut solves, mut failures) = (0, 0, 0);
     let mut qp = Qp::default();
     let mut status = PlanStatus::MaxIterations;
-    while iterations < p.max_iterations {
+    while iterations < max_iterations {
         if p.time_budget_ms > 0.0 && started.elapsed().as_secs_f64() * 1e3 > p.time_budget_ms {
             status = PlanStatus::TimeBudget;
             break;

@@ -8,6 +8,7 @@ use crate::scene::Scenario;
 
 use super::footprint::Footprint;
 use super::model::Bicycle;
+use super::obstacles::Obstacles;
 use super::route::RouteProfile;
 use super::scp::rear_axle_state;
 use super::Problem;
@@ -20,6 +21,8 @@ pub struct Setup {
     pub field: Field,
     pub route: RouteProfile,
     pub footprint: Footprint,
+    pub obstacles: Obstacles,
+    pub agent_positions: Vec<crate::geometry::Vec2>,
 }
 
 impl Setup {
@@ -43,7 +46,10 @@ impl Setup {
             p.footprint_samples_long,
             p.footprint_samples_lat,
         );
-        Setup { scenario, cfg, predictions, field, route, footprint }
+        let obstacles =
+            Obstacles::from_predictions(&scenario.agents, &predictions, p.steps, p.dt, p.collision_min_probability);
+        let agent_positions = positions(&scenario.agents, &predictions);
+        Setup { scenario, cfg, predictions, field, route, footprint, obstacles, agent_positions }
     }
 
     pub fn problem(&self) -> Problem<'_> {
@@ -63,8 +69,19 @@ impl Setup {
             route: &self.route,
             desired_speed: e.desired_speed,
             field: &self.field,
+            obstacles: &self.obstacles,
+            agent_positions: &self.agent_positions,
             vehicle: &self.cfg.vehicle,
             params: &self.cfg.plan,
         }
     }
+}
+
+/// Positions of the scenario's agents from their predictions (absent agents far away).
+pub fn positions(agents: &[crate::scene::Agent], predictions: &[Prediction]) -> Vec<crate::geometry::Vec2> {
+    let mut out = vec![crate::geometry::Vec2::new(1e9, 1e9); agents.len()];
+    for p in predictions {
+        out[p.agent] = p.state.pos;
+    }
+    out
 }

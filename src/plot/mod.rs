@@ -1,8 +1,10 @@
 //! SVG pictures with plotters (no system fonts needed): shared pieces for the map view,
 //! heatmaps with a colour bar, agents and predicted modes. Axes always have equal scales.
 
+pub mod animation;
 pub mod field;
 pub mod plan;
+pub mod replay;
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -238,5 +240,34 @@ pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
             ("sans-serif", 12).into_font().color(&green),
         )))
         .map_err(pe)?;
+    Ok(())
+}
+
+/// A time-series panel: `y` against `t` with a title and unit.
+pub fn time_panel(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    unit: &str,
+    t: &[f64],
+    y: &[f64],
+    color: RGBColor,
+) -> anyhow::Result<()> {
+    let (mut lo, mut hi) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    if !lo.is_finite() || !hi.is_finite() {
+        (lo, hi) = (-1.0, 1.0);
+    } else if hi - lo <= 1e-6 {
+        (lo, hi) = (lo - 1.0, hi + 1.0);
+    }
+    let pad = 0.1 * (hi - lo);
+    let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
+    let mut chart = ChartBuilder::on(area)
+        .margin(6)
+        .caption(title, ("sans-serif", 12))
+        .x_label_area_size(24)
+        .y_label_area_size(46)
+        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+        .map_err(pe)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc(unit).label_style(("sans-serif", 10)).draw().map_err(pe)?;
+    chart.draw_series(LineSeries::new(t.iter().zip(y).map(|(a, b)| (*a, *b)), color.stroke_width(2))).map_err(pe)?;
     Ok(())
 }

@@ -3,40 +3,14 @@
 
 use plotters::prelude::*;
 
-use super::{draw_agents, draw_ego, draw_heatmap, draw_map, drivable_mask, on_road_max, pe, view_size};
+use super::{
+    draw_agents, draw_ego, draw_heatmap, draw_map, drivable_mask, on_road_max, pe, time_panel as panel, view_size,
+};
 use crate::field::Layers;
 use crate::plan::footprint::Footprint;
 use crate::plan::Plan;
 use crate::predict::Prediction;
 use crate::scene::Scenario;
-
-/// Draws a time series panel.
-fn panel(
-    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
-    title: &str,
-    unit: &str,
-    t: &[f64],
-    y: &[f64],
-    color: RGBColor,
-) -> anyhow::Result<()> {
-    let (mut lo, mut hi) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    if (hi - lo).is_nan() || hi - lo <= 1e-6 {
-        lo -= 1.0;
-        hi += 1.0;
-    }
-    let pad = 0.1 * (hi - lo);
-    let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
-    let mut chart = ChartBuilder::on(area)
-        .margin(8)
-        .caption(title, ("sans-serif", 13))
-        .x_label_area_size(28)
-        .y_label_area_size(48)
-        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
-        .map_err(pe)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc(unit).label_style(("sans-serif", 11)).draw().map_err(pe)?;
-    chart.draw_series(LineSeries::new(t.iter().zip(y).map(|(a, b)| (*a, *b)), color.stroke_width(2))).map_err(pe)?;
-    Ok(())
-}
 
 /// Renders the plan picture as SVG text.
 pub fn render(

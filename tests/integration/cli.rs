@@ -196,3 +196,72 @@ fn contradictory_plan_settings_exit_2() {
         assert!(err.contains("c.toml:2:") && err.contains(field), "{err}");
     }
 }
+
+#[test]
+fn replay_command_writes_report_log_and_pictures() {
+    let out = temp_dir("replay");
+    let r = planner()
+        .args(["replay", "--scenario", "scenarios/pedestrian_crosswalk.toml", "--out"])
+        .arg(&out)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    for key in [
+        "collision",
+        "min_distance",
+        "min_ttc",
+        "offroad_time",
+        "progress",
+        "progress_ratio",
+        "comfort",
+        "integrated_risk",
+        "scp_iterations_mean",
+        "fallbacks",
+        "wall_clock",
+    ] {
+        assert!(report.get(key).is_some(), "report has {key}");
+    }
+    for key in ["p50", "p95", "max"] {
+        assert!(report["wall_clock"]["compute_ms_per_cycle"][key].is_f64());
+    }
+    let csv = std::fs::read_to_string(out.join("steps.csv")).unwrap();
+    assert!(csv.starts_with("t,x,y,yaw,v,steer,accel"));
+    assert_eq!(csv.lines().count(), 1 + 91);
+    // Both pictures are well-formed XML with the expected elements.
+    let still = std::fs::read_to_string(out.join("replay.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&still).expect("replay.svg is XML");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    assert!(doc.descendants().filter(|n| n.has_tag_name("polyline") || n.has_tag_name("path")).count() > 10);
+    assert!(still.contains("speed") && still.contains("compute time"));
+    let anim = std::fs::read_to_string(out.join("replay-animated.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&anim).expect("replay-animated.svg is XML");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    assert!(!anim.contains("<script"), "plays without scripts");
+    let n = |name: &str| doc.descendants().filter(|d| d.has_tag_name(name)).count();
+    assert!(n("animateTransform") >= 2 * 3, "ego and agents move");
+    assert!(
+        doc.descendants().any(|d| d.has_tag_name("polyline") && d.attribute("class") == Some("plan")),
+        "current plan"
+    );
+    assert_eq!(
+        doc.descendants().filter(|d| d.has_tag_name("text") && d.attribute("class") == Some("clock")).count(),
+        91
+    );
+}
+
+#[test]
+fn batch_replay_writes_a_summary() {
+    let out = temp_dir("batch");
+    let r =
+        planner().args(["replay", "--scenarios", "scenarios", "--out"]).arg(&out).current_dir(root()).output().unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), files("scenarios", "toml").len());
+    let table = std::fs::read_to_string(out.join("summary.txt")).unwrap();
+    assert!(table.contains("min dist") && table.contains("cut_in"));
+    assert!(out.join("cut_in/report.json").exists());
+}

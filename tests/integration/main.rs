@@ -6,3 +6,4 @@ mod fields;
 mod inputs;
 mod plan;
 mod predict;
+mod replay;

@@ -1,0 +1,88 @@
+//! Predicted occupancy of the other agents, for collision avoidance: at every plan step, the
+//! footprints each likely mode puts its agent in, covered by circles. The MAF of a standing agent
+//! vanishes (a(s) = q (s - s_pt)^2 with s_pt = 0), so risk alone does not keep the ego off a
+//! stopped car; these keep-out constraints do.
+
+use crate::geometry::{heading, Vec2};
+use crate::predict::Prediction;
+use crate::scene::Agent;
+
+/// A disc [m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circle {
+    pub c: Vec2,
+    pub r: f64,
+}
+
+/// Offsets along the body and the radius of the circles covering a `length` x `width` box.
+pub fn cover(length: f64, width: f64) -> (Vec<f64>, f64) {
+    let n = (length / width).ceil().clamp(1.0, 5.0) as usize;
+    let piece = length / n as f64;
+    let offsets = (0..n).map(|i| -length / 2.0 + piece * (i as f64 + 0.5)).collect();
+    (offsets, ((piece / 2.0).powi(2) + (width / 2.0).powi(2)).sqrt())
+}
+
+/// Per plan step k (time k dt), the circles of every agent mode with probability at least
+/// `min_probability` (the most likely mode of each agent always counts).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Obstacles {
+    pub steps: Vec<Vec<Circle>>,
+}
+
+impl Obstacles {
+    pub fn from_predictions(
+        agents: &[Agent],
+        predictions: &[Prediction],
+        steps: usize,
+        dt: f64,
+        min_probability: f64,
+    ) -> Obstacles {
+        let mut out = vec![Vec::new(); steps + 1];
+        for pr in predictions {
+            let a = &agents[pr.agent];
+            let (offsets, r) = cover(a.length, a.width);
+            let best = pr.modes.iter().map(|m| m.probability).fold(0.0, f64::max);
+            for m in pr.modes.iter().filter(|m| m.probability >= min_probability || m.probability >= best) {
+                for (k, circles) in out.iter_mut().enumerate() {
+                    let t = k as f64 * dt;
+                    let Some((pos, yaw)) = pose_at(m, t, pr.state.yaw) else { continue };
+                    let h = heading(yaw);
+                    circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r }));
+                }
+            }
+        }
+        Obstacles { steps: out }
+    }
+}
+
+/// Position and heading of a mode at time `t` (None past its end); the heading follows the
+/// motion, or `fallback` where the mode stands still.
+fn pose_at(m: &crate::predict::Mode, t: f64, fallback: f64) -> Option<(Vec2, f64)> {
+    let pts = &m.points;
+    if pts.is_empty() || t > pts.last().unwrap().t + 1e-9 {
+        return None;
+    }
+    let i = pts.partition_point(|p| p.t <= t).clamp(1, pts.len().max(2) - 1);
+    if pts.len() < 2 {
+        return Some((pts[0].pos, fallback));
+    }
+    let (a, b) = (&pts[i - 1], &pts[i]);
+    let w = ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0);
+    let d = b.pos - a.pos;
+    let yaw = if d.norm() > 1e-3 { d.y.atan2(d.x) } else { fallback };
+    Some((a.pos + d * w, yaw))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn circles_cover_the_box() {
+        let (o, r) = cover(4.5, 1.8);
+        assert_eq!(o.len(), 3);
+        assert!((o[0] + 1.5).abs() < 1e-12 && (o[2] - 1.5).abs() < 1e-12);
+        // Each corner of the box lies within a circle.
+        assert!((0.75f64.powi(2) + 0.9f64.powi(2)).sqrt() <= r + 1e-12);
+    }
+}

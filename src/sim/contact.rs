@@ -1,0 +1,71 @@
+//! Footprint contact between the ego and agents, with parry2d: oriented boxes, their distance
+//! (0 when they touch or overlap) and a constant-velocity time to collision.
+
+use parry2d_f64::math::{Pose, Vector as PVec};
+use parry2d_f64::query;
+use parry2d_f64::shape::Cuboid;
+
+use crate::geometry::Vec2;
+
+/// An oriented box: centre, heading, length, width.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Box2 {
+    pub c: Vec2,
+    pub yaw: f64,
+    pub length: f64,
+    pub width: f64,
+}
+
+impl Box2 {
+    fn parts(&self) -> (Pose, Cuboid) {
+        (
+            Pose::new(PVec::new(self.c.x, self.c.y), self.yaw),
+            Cuboid::new(PVec::new(self.length / 2.0, self.width / 2.0)),
+        )
+    }
+}
+
+/// Distance between two boxes (0 when they overlap).
+pub fn distance(a: &Box2, b: &Box2) -> f64 {
+    let (pa, sa) = a.parts();
+    let (pb, sb) = b.parts();
+    query::distance(&pa, &sa, &pb, &sb).map(|d| d.distance).unwrap_or(f64::INFINITY)
+}
+
+/// True when two boxes overlap.
+pub fn overlaps(a: &Box2, b: &Box2) -> bool {
+    let (pa, sa) = a.parts();
+    let (pb, sb) = b.parts();
+    query::intersection_test(&pa, &sa, &pb, &sb).map(|i| i.intersecting).unwrap_or(false)
+}
+
+/// Time until two boxes moving at constant velocities first touch, searched up to `horizon`
+/// seconds in steps of `step` (0 if they touch now, `None` if not within the horizon).
+pub fn time_to_collision(a: &Box2, va: Vec2, b: &Box2, vb: Vec2, horizon: f64, step: f64) -> Option<f64> {
+    let n = (horizon / step).ceil() as usize;
+    (0..=n).map(|k| k as f64 * step).find(|&t| {
+        let a_t = Box2 { c: a.c + va * t, ..*a };
+        let b_t = Box2 { c: b.c + vb * t, ..*b };
+        overlaps(&a_t, &b_t)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::v2;
+
+    #[test]
+    fn box_distance_overlap_and_ttc() {
+        let a = Box2 { c: v2(0.0, 0.0), yaw: 0.0, length: 4.0, width: 2.0 };
+        let b = Box2 { c: v2(10.0, 0.0), yaw: 0.0, length: 4.0, width: 2.0 };
+        assert!((distance(&a, &b) - 6.0).abs() < 1e-9);
+        assert!(!overlaps(&a, &b));
+        let c = Box2 { c: v2(3.0, 0.5), yaw: 0.5, ..b };
+        assert!(overlaps(&a, &c) && distance(&a, &c) == 0.0);
+        // Closing at 3 m/s over a 6 m gap: contact after 2 s.
+        let t = time_to_collision(&a, v2(3.0, 0.0), &b, v2(0.0, 0.0), 5.0, 0.05).unwrap();
+        assert!((t - 2.0).abs() < 0.051, "{t}");
+        assert!(time_to_collision(&a, v2(0.0, 0.0), &b, v2(1.0, 0.0), 5.0, 0.05).is_none());
+    }
+}

@@ -1,0 +1,216 @@
+//! Closed-loop metrics: collisions, distances, time to collision, drivable-area compliance,
+//! progress, comfort against the nuPlan thresholds, risk exposure, compute time.
+
+use serde::Serialize;
+
+use super::contact::{self, Box2};
+use super::Trace;
+use crate::config::Config;
+use crate::geometry::{heading, Vec2};
+use crate::plan::footprint::Footprint;
+use crate::plan::model::State;
+use crate::plan::PlanStatus;
+use crate::scene::{Agent, AgentState, Scenario};
+
+/// nuPlan comfort thresholds.
+pub const LON_ACCEL: (f64, f64) = (-4.05, 2.40);
+pub const LAT_ACCEL: f64 = 4.89;
+pub const YAW_RATE: f64 = 0.95;
+pub const LON_JERK: f64 = 4.13;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Collision {
+    pub t: f64,
+    pub agent: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MinDistance {
+    pub value: f64,
+    pub agent: Option<String>,
+    pub t: f64,
+}
+
+/// Max |x|, RMS and the count of steps beyond the threshold of one comfort signal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Signal {
+    pub max_abs: f64,
+    pub rms: f64,
+    pub violations: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Comfort {
+    pub longitudinal_accel: Signal,
+    pub lateral_accel: Signal,
+    pub longitudinal_jerk: Signal,
+    pub yaw_rate: Signal,
+    /// Steps beyond any threshold.
+    pub violating_steps: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+/// Wall-clock figures: the only part of a report that differs between identical runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WallClock {
+    pub compute_ms_per_cycle: Percentiles,
+    pub total_ms: f64,
+    /// Simulated time over wall-clock time.
+    pub realtime_factor: f64,
+}
+
+/// The report of one replay.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    pub scenario: String,
+    pub duration: f64,
+    pub steps: usize,
+    pub collision: Option<Collision>,
+    pub min_distance: MinDistance,
+    /// Smallest constant-velocity time to collision over the run [s] (None: never within 5 s).
+    pub min_ttc: Option<f64>,
+    /// Time with a footprint corner outside the drivable area [s].
+    pub offroad_time: f64,
+    /// Progress along the route [m].
+    pub progress: f64,
+    /// Progress over the logged ego's, when the scenario has a logged ego.
+    pub progress_ratio: Option<f64>,
+    pub comfort: Comfort,
+    /// Integrated footprint risk of the whole field and of the agents' part [risk s].
+    pub integrated_risk: f64,
+    pub integrated_agent_risk: f64,
+    pub replans: usize,
+    pub scp_iterations_mean: f64,
+    pub scp_iterations_max: usize,
+    pub fallbacks: usize,
+    pub wall_clock: WallClock,
+}
+
+/// The ego's box at a rear-axle state.
+pub fn ego_box(fp: &Footprint, x: &State) -> Option<Box2> {
+    Some(Box2 { c: fp.center(x[0], x[1], x[2]), yaw: x[2], length: fp.length, width: fp.width })
+}
+
+/// Boxes of the agents present.
+pub fn agent_boxes(agents: &[Agent], states: &[Option<AgentState>]) -> Vec<(usize, Box2)> {
+    states
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| {
+            s.map(|s| (i, Box2 { c: s.pos, yaw: s.yaw, length: agents[i].length, width: agents[i].width }))
+        })
+        .collect()
+}
+
+fn signal(values: &[f64], limit: impl Fn(f64) -> bool) -> Signal {
+    let n = values.len().max(1) as f64;
+    Signal {
+        max_abs: values.iter().map(|v| v.abs()).fold(0.0, f64::max),
+        rms: (values.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
+        violations: values.iter().filter(|&&v| !limit(v)).count(),
+    }
+}
+
+fn percentiles(mut v: Vec<f64>) -> Percentiles {
+    if v.is_empty() {
+        return Percentiles { p50: 0.0, p95: 0.0, max: 0.0 };
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Percentiles { p50: at(0.5), p95: at(0.95), max: *v.last().unwrap() }
+}
+
+pub fn report(scenario: &Scenario, cfg: &Config, trace: &Trace, total_ms: f64) -> Report {
+    let dt = trace.dt;
+    let fp = &trace.footprint;
+    let wheelbase = scenario.ego.wheelbase;
+    let mut collision = None;
+    let mut min_distance = MinDistance { value: f64::INFINITY, agent: None, t: 0.0 };
+    let mut min_ttc: Option<f64> = None;
+    let mut offroad_steps = 0;
+    let (mut lon, mut lat, mut jerk, mut yaw_rate) = (vec![], vec![], vec![], vec![]);
+    let mut violating_steps = 0;
+    let mut prev_accel = None;
+    for (k, s) in trace.steps.iter().enumerate() {
+        let x = State::new(
+            s.x - heading(s.yaw).x * fp.center_offset,
+            s.y - heading(s.yaw).y * fp.center_offset,
+            s.yaw,
+            s.v,
+            s.steer,
+        );
+        let eb = ego_box(fp, &x).unwrap();
+        for (i, b) in agent_boxes(&scenario.agents, &trace.agents[k]) {
+            let d = contact::distance(&eb, &b);
+            if d < min_distance.value {
+                min_distance = MinDistance { value: d, agent: Some(scenario.agents[i].id.clone()), t: s.t };
+            }
+            if collision.is_none() && contact::overlaps(&eb, &b) {
+                collision = Some(Collision { t: s.t, agent: scenario.agents[i].id.clone() });
+            }
+            let vel = trace.agents[k][i].map_or(Vec2::zeros(), |a| a.vel);
+            if let Some(ttc) = contact::time_to_collision(&eb, heading(s.yaw) * s.v, &b, vel, 5.0, 0.1) {
+                min_ttc = Some(min_ttc.map_or(ttc, |m: f64| m.min(ttc)));
+            }
+        }
+        if !scenario.map.is_empty() && fp.corners(x[0], x[1], x[2]).iter().any(|c| !scenario.map.is_drivable(*c)) {
+            offroad_steps += 1;
+        }
+        if k + 1 < trace.steps.len() {
+            let yr = s.v * s.steer.tan() / wheelbase;
+            let j = prev_accel.map_or(0.0, |a: f64| (s.accel - a) / dt);
+            prev_accel = Some(s.accel);
+            let bad = s.accel < LON_ACCEL.0
+                || s.accel > LON_ACCEL.1
+                || (s.v * yr).abs() > LAT_ACCEL
+                || yr.abs() > YAW_RATE
+                || j.abs() > LON_JERK;
+            violating_steps += bad as usize;
+            lon.push(s.accel);
+            lat.push(s.v * yr);
+            jerk.push(j);
+            yaw_rate.push(yr);
+        }
+    }
+    let first = &trace.steps[0];
+    let last = trace.steps.last().unwrap();
+    let rp = |s: &super::StepLog| scenario.ego.reference.project(Vec2::new(s.x, s.y)).s;
+    let replans: Vec<&super::StepLog> = trace.steps.iter().filter(|s| s.replanned).collect();
+    let sim_time = (trace.steps.len() - 1) as f64 * dt;
+    let _ = cfg;
+    Report {
+        scenario: scenario.name.clone(),
+        duration: sim_time,
+        steps: trace.steps.len() - 1,
+        collision,
+        min_distance,
+        min_ttc,
+        offroad_time: offroad_steps as f64 * dt,
+        progress: rp(last) - rp(first),
+        progress_ratio: None,
+        comfort: Comfort {
+            longitudinal_accel: signal(&lon, |a| (LON_ACCEL.0..=LON_ACCEL.1).contains(&a)),
+            lateral_accel: signal(&lat, |a| a.abs() <= LAT_ACCEL),
+            longitudinal_jerk: signal(&jerk, |a| a.abs() <= LON_JERK),
+            yaw_rate: signal(&yaw_rate, |a| a.abs() <= YAW_RATE),
+            violating_steps,
+        },
+        integrated_risk: trace.steps.iter().take(trace.steps.len() - 1).map(|s| s.risk * dt).sum(),
+        integrated_agent_risk: trace.steps.iter().take(trace.steps.len() - 1).map(|s| s.agent_risk * dt).sum(),
+        replans: replans.len(),
+        scp_iterations_mean: replans.iter().map(|s| s.scp_iterations as f64).sum::<f64>() / replans.len().max(1) as f64,
+        scp_iterations_max: replans.iter().map(|s| s.scp_iterations).max().unwrap_or(0),
+        fallbacks: replans.iter().filter(|s| s.plan_status == Some(PlanStatus::Fallback)).count(),
+        wall_clock: WallClock {
+            compute_ms_per_cycle: percentiles(replans.iter().map(|s| s.compute_ms).collect()),
+            total_ms,
+            realtime_factor: sim_time / (total_ms / 1e3).max(1e-9),
+        },
+    }
+}
