@@ -43,15 +43,19 @@ fn moving_box(svg: &mut String, poses: &[Option<(Vec2, f64)>], length: f64, widt
     let translate: Vec<String> = filled.iter().map(|p| format!("{},{}", f(p.0.x), f(p.0.y))).collect();
     let rotate: Vec<String> = yaws.iter().map(|y| f(y.to_degrees())).collect();
     let opacity: Vec<&str> = poses.iter().map(|p| if p.is_some() { "1" } else { "0" }).collect();
+    // The first frame is also written as plain attributes, for renderers that do not animate.
     let _ = write!(
         svg,
-        r#"<g><animateTransform attributeName="transform" type="translate" values="{}" dur="{dur}s" repeatCount="indefinite"/><g><animateTransform attributeName="transform" type="rotate" values="{}" dur="{dur}s" repeatCount="indefinite"/><rect x="{}" y="{}" width="{}" height="{}" fill="{fill}" stroke="black" stroke-width="0.15"><animate attributeName="opacity" values="{}" dur="{dur}s" calcMode="discrete" repeatCount="indefinite"/></rect></g></g>"#,
+        r#"<g transform="translate({})"><animateTransform attributeName="transform" type="translate" values="{}" dur="{dur}s" repeatCount="indefinite"/><g transform="rotate({})"><animateTransform attributeName="transform" type="rotate" values="{}" dur="{dur}s" repeatCount="indefinite"/><rect x="{}" y="{}" width="{}" height="{}" fill="{fill}" stroke="black" stroke-width="0.15" opacity="{}"><animate attributeName="opacity" values="{}" dur="{dur}s" calcMode="discrete" repeatCount="indefinite"/></rect></g></g>"#,
+        translate[0],
         translate.join(";"),
+        rotate[0],
         rotate.join(";"),
         f(-length / 2.0),
         f(-width / 2.0),
         f(length),
         f(width),
+        opacity[0],
         opacity.join(";")
     );
 }
