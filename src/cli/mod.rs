@@ -1,5 +1,6 @@
 //! Command-line definitions (clap derive) and dispatch.
 
+mod eval;
 mod field;
 pub mod plan;
 mod replay;
@@ -34,6 +35,9 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
     Field(field::FieldArgs),
+    /// Risk identification on RiskBench and metric evaluation.
+    #[command(subcommand)]
+    Eval(eval::EvalCommand),
     /// Print the default configuration (every parameter with unit, default and source).
     Config,
 }
@@ -44,6 +48,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Plan(a)) => plan::run(&a),
         Some(Command::Field(a)) => field::run(&a),
         Some(Command::Replay(a)) => replay::run(&a),
+        Some(Command::Eval(c)) => eval::run(&c),
         Some(Command::Config) => {
             print!("{}", planner::config::DEFAULT_TOML);
             Ok(())

@@ -7,3 +7,4 @@ mod inputs;
 mod plan;
 mod predict;
 mod replay;
+mod risk;

@@ -1,0 +1,6 @@
+//! Risk identification and its evaluation (the paper's experiments): actor scores from the
+//! field and baselines, the RiskBench input, and the metric suite.
+
+pub mod metrics;
+pub mod riskbench;
+pub mod scores;
