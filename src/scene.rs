@@ -166,6 +166,35 @@ impl Map {
         self.lanes.is_empty() && self.drivable_extra.is_empty()
     }
 
+    /// Lanes from `start` following, at each fork, the successor whose end heading turns least
+    /// from the current lane's end, until `length` metres are covered or the graph ends.
+    pub fn straightest_route(&self, start: usize, length: f64) -> Vec<usize> {
+        let end_heading = |i: usize| {
+            let c = &self.lanes[i].centerline;
+            c.heading_at(c.length())
+        };
+        let mut route = vec![start];
+        let mut covered = self.lanes[start].centerline.length();
+        while covered < length {
+            let last = *route.last().unwrap();
+            let turn = |j: usize| wrap_angle(end_heading(j) - end_heading(last)).abs();
+            let next = self.lanes[last]
+                .successors
+                .iter()
+                .copied()
+                .filter(|j| !route.contains(j))
+                .min_by(|&a, &b| turn(a).total_cmp(&turn(b)).then(a.cmp(&b)));
+            match next {
+                Some(j) => {
+                    covered += self.lanes[j].centerline.length();
+                    route.push(j);
+                }
+                None => break,
+            }
+        }
+        route
+    }
+
     /// The lane best matching a pose: inside its polygon (or nearest), heading aligned.
     pub fn match_lane(&self, p: Vec2, yaw: f64) -> Option<usize> {
         self.lanes

@@ -2,7 +2,7 @@
 //! approaches (6 lane-graph modes of 60 steps each) and 10 walking pedestrians.
 
 use planner::config::Config;
-use planner::field::{EgoRoute, Field};
+use planner::field::Field;
 use planner::geometry::{heading, v2, Vec2};
 use planner::predict::{predict_all, Prediction};
 use planner::scene::{Agent, AgentClass, AgentState, Scenario, Track};
@@ -57,13 +57,6 @@ pub fn intersection() -> BenchScene {
     scenario.agents = agents;
     let cfg = Config::default();
     let predictions = predict_all(&scenario.map, &scenario.agents, 0.0, &cfg.prediction, None);
-    let ego = &scenario.ego;
-    let field = Field::build(
-        &scenario.map,
-        &scenario.agents,
-        &predictions,
-        Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
-        &cfg,
-    );
+    let field = Field::of_scenario(&scenario, &scenario.agents, &predictions, &cfg);
     BenchScene { scenario, predictions, field, cfg }
 }

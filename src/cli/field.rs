@@ -6,7 +6,7 @@ use std::time::Instant;
 use clap::Args;
 use serde::Serialize;
 
-use planner::field::{EgoRoute, Field, Grid, Layers, Scratch, Stats};
+use planner::field::{Field, Grid, Layers, Scratch, Stats};
 use planner::predict::{predict_all, FilePredictions};
 use planner::InputError;
 
@@ -82,13 +82,7 @@ pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
     let predictions = predict_all(&scenario.map, &scenario.agents, a.time, &cfg.prediction, file.as_ref());
     let t_pred = Instant::now();
     let ego = &scenario.ego;
-    let field = Field::build(
-        &scenario.map,
-        &scenario.agents,
-        &predictions,
-        Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
-        &cfg,
-    );
+    let field = Field::of_scenario(&scenario, &scenario.agents, &predictions, &cfg);
     let t_build = Instant::now();
     let grid = Grid::centred(ego.state.pos(), cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution);
     let mut layers = Layers::new(grid);

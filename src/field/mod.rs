@@ -172,6 +172,24 @@ impl Field {
         Field { agents: fields, road, index: std::sync::OnceLock::new() }
     }
 
+    /// The field of `scenario` for `agents` (its own, or a simulated version of them) under
+    /// `predictions`, with the road seen from the scenario's ego route.
+    pub fn of_scenario(
+        scenario: &crate::scene::Scenario,
+        agents: &[crate::scene::Agent],
+        predictions: &[Prediction],
+        cfg: &Config,
+    ) -> Field {
+        let ego = &scenario.ego;
+        Field::build(
+            &scenario.map,
+            agents,
+            predictions,
+            Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
+            cfg,
+        )
+    }
+
     fn tube(&self, r: TubeRef) -> &tube::Tube {
         match r {
             TubeRef::Mode { agent, mode } => match &self.agents[agent as usize].component {

@@ -567,7 +567,7 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
             Some(g) => shortest_route(map, start, g.pos).ok_or_else(|| {
                 src.error("ego.goal", "the goal is not reachable from the ego's lane along the lane graph")
             })?,
-            None => straight_route(map, start, 300.0),
+            None => map.straightest_route(start, 300.0),
         }
     };
     let reference = route_reference(map, &route, pos);
@@ -632,35 +632,6 @@ fn shortest_route(map: &Map, start: usize, goal: Vec2) -> Option<Vec<usize>> {
         }
     }
     None
-}
-
-/// Follows the straightest successor until `length` metres are covered.
-fn straight_route(map: &Map, start: usize, length: f64) -> Vec<usize> {
-    let mut route = vec![start];
-    let mut covered = map.lanes[start].centerline.length();
-    while covered < length {
-        let l = &map.lanes[*route.last().unwrap()];
-        let end_yaw = l.centerline.heading_at(l.centerline.length());
-        let next = l.successors.iter().copied().filter(|j| !route.contains(j)).min_by(|&a, &b| {
-            let da = crate::geometry::wrap_angle(
-                map.lanes[a].centerline.heading_at(map.lanes[a].centerline.length()) - end_yaw,
-            )
-            .abs();
-            let db = crate::geometry::wrap_angle(
-                map.lanes[b].centerline.heading_at(map.lanes[b].centerline.length()) - end_yaw,
-            )
-            .abs();
-            da.total_cmp(&db).then(a.cmp(&b))
-        });
-        match next {
-            Some(j) => {
-                covered += map.lanes[j].centerline.length();
-                route.push(j);
-            }
-            None => break,
-        }
-    }
-    route
 }
 
 /// The reference path along a route, from the ego's projection on the first lane. A lane change

@@ -361,7 +361,7 @@ impl Problem<'_> {
     /// The trajectory of `inputs` from the initial state, reported like a plan (status
     /// `MaxIterations`, no SCP iterations): for comparing other controllers on the same terms.
     pub fn assess(&self, inputs: Vec<Input>) -> Plan {
-        plan_from(&self.evaluate(inputs), self, PlanStatus::MaxIterations, (0, 0, 0), Instant::now(), vec![])
+        plan_from(&self.evaluate(inputs), PlanStatus::MaxIterations, (0, 0, 0), Instant::now(), vec![])
     }
 
     /// Builds the QP around `t` with trust-region radii `(da, dw)`; returns it with the point
@@ -527,7 +527,6 @@ impl Problem<'_> {
 
 fn plan_from(
     t: &Trajectory,
-    problem: &Problem<'_>,
     status: PlanStatus,
     stats: (usize, usize, usize),
     started: Instant,
@@ -546,10 +545,7 @@ fn plan_from(
         peak_risk: t.steps.iter().map(|d| d.risk.total.peak).collect(),
         agent_risk: t.steps.iter().map(|d| d.risk.agents.value).collect(),
         agent_peak_risk: t.steps.iter().map(|d| d.risk.agents.peak).collect(),
-        notes: {
-            let _ = problem;
-            notes
-        },
+        notes,
     }
 }
 
@@ -617,14 +613,7 @@ pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver
                 if failures >= p.max_failures {
                     notes.push(format!("{failures} QP failures: braking along the route"));
                     let brake = problem.evaluate(problem.follow_route(SpeedTarget::Brake));
-                    return plan_from(
-                        &brake,
-                        problem,
-                        PlanStatus::Fallback,
-                        (iterations, solves, failures),
-                        started,
-                        notes,
-                    );
+                    return plan_from(&brake, PlanStatus::Fallback, (iterations, solves, failures), started, notes);
                 }
                 continue;
             }
@@ -662,7 +651,7 @@ pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver
             }
         }
     }
-    plan_from(&best, problem, status, (iterations, solves, failures), started, notes)
+    plan_from(&best, status, (iterations, solves, failures), started, notes)
 }
 
 /// Rear-axle state of an ego whose footprint centre is at `(x, y)`.

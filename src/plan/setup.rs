@@ -2,7 +2,7 @@
 //! profile and the footprint; shared by the command line, the tests and the benches.
 
 use crate::config::Config;
-use crate::field::{EgoRoute, Field};
+use crate::field::Field;
 use crate::predict::{predict_all, Prediction};
 use crate::scene::Scenario;
 
@@ -29,13 +29,7 @@ impl Setup {
     pub fn new(scenario: Scenario, cfg: Config) -> Setup {
         let predictions = predict_all(&scenario.map, &scenario.agents, 0.0, &cfg.prediction, None);
         let ego = &scenario.ego;
-        let field = Field::build(
-            &scenario.map,
-            &scenario.agents,
-            &predictions,
-            Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
-            &cfg,
-        );
+        let field = Field::of_scenario(&scenario, &scenario.agents, &predictions, &cfg);
         field.prepare_point_queries();
         let route = RouteProfile::new(&scenario.map, &ego.reference, cfg.vehicle.comfort_lat_accel);
         let p = &cfg.plan;

@@ -40,24 +40,7 @@ impl Traffic {
                     return None;
                 }
                 let lane = map.match_lane(s0.pos, s0.yaw)?;
-                let mut seq = vec![lane];
-                let mut len = map.lanes[lane].centerline.length();
-                while len < 500.0 {
-                    let last = &map.lanes[*seq.last().unwrap()];
-                    let end_yaw = last.centerline.heading_at(last.centerline.length());
-                    let next = last.successors.iter().copied().filter(|j| !seq.contains(j)).min_by(|&x, &y| {
-                        let dx = crate::geometry::wrap_angle(map.lanes[x].centerline.heading_at(0.0) - end_yaw).abs();
-                        let dy = crate::geometry::wrap_angle(map.lanes[y].centerline.heading_at(0.0) - end_yaw).abs();
-                        dx.total_cmp(&dy).then(x.cmp(&y))
-                    });
-                    match next {
-                        Some(j) => {
-                            len += map.lanes[j].centerline.length();
-                            seq.push(j);
-                        }
-                        None => break,
-                    }
-                }
+                let seq = map.straightest_route(lane, 500.0);
                 let path = Polyline::new(seq.iter().flat_map(|&i| map.lanes[i].centerline.points().iter().copied()))?;
                 let v_desired = a.track.states.iter().map(|s| s.v).fold(s0.v, f64::max).max(1.0);
                 Some(Driver { s: path.project(s0.pos).s, path, v: s0.v, v_desired })

@@ -5,7 +5,6 @@ use serde::Serialize;
 
 use super::contact::{self, Box2};
 use super::Trace;
-use crate::config::Config;
 use crate::geometry::{heading, Vec2};
 use crate::plan::footprint::Footprint;
 use crate::plan::model::State;
@@ -126,7 +125,7 @@ fn percentiles(mut v: Vec<f64>) -> Percentiles {
     Percentiles { p50: at(0.5), p95: at(0.95), max: *v.last().unwrap() }
 }
 
-pub fn report(scenario: &Scenario, cfg: &Config, trace: &Trace, total_ms: f64) -> Report {
+pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
     let dt = trace.dt;
     let fp = &trace.footprint;
     let wheelbase = scenario.ego.wheelbase;
@@ -183,7 +182,6 @@ pub fn report(scenario: &Scenario, cfg: &Config, trace: &Trace, total_ms: f64) -
     let rp = |s: &super::StepLog| scenario.ego.reference.project(Vec2::new(s.x, s.y)).s;
     let replans: Vec<&super::StepLog> = trace.steps.iter().filter(|s| s.replanned).collect();
     let sim_time = (trace.steps.len() - 1) as f64 * dt;
-    let _ = cfg;
     Report {
         scenario: scenario.name.clone(),
         duration: sim_time,

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::error::InputError;
-use crate::field::{EgoRoute, Field};
+use crate::field::Field;
 use crate::geometry::{heading, Vec2};
 use crate::plan::footprint::Footprint;
 use crate::plan::model::{Bicycle, Input, State};
@@ -158,13 +158,7 @@ pub fn replay(
             };
             let clock = Instant::now();
             let preds = predict_all(&scenario.map, agents, t, &cfg.prediction, None);
-            let field = Field::build(
-                &scenario.map,
-                agents,
-                &preds,
-                Some(EgoRoute { route: &ego.route, reference: &ego.reference }),
-                cfg,
-            );
+            let field = Field::of_scenario(scenario, agents, &preds, cfg);
             field.prepare_point_queries();
             let obstacles = Obstacles::from_predictions(agents, &preds, p.steps, p.dt, p.collision_min_probability);
             let agent_positions = crate::plan::setup::positions(agents, &preds);
@@ -224,7 +218,7 @@ pub fn replay(
         }
         trace.steps.push(log);
     }
-    let report = metrics::report(scenario, cfg, &trace, started.elapsed().as_secs_f64() * 1e3);
+    let report = metrics::report(scenario, &trace, started.elapsed().as_secs_f64() * 1e3);
     Ok((report, trace))
 }
 

@@ -3,7 +3,7 @@
 
 use planner::config::{Config, MafParams, RpfParams, VrfParams};
 use planner::field::maf::{virtual_mass, ModeField};
-use planner::field::{Component, EgoRoute, Field, Grid, Layers, RpfField, Scratch, VrfField};
+use planner::field::{Component, Field, Grid, Layers, RpfField, Scratch, VrfField};
 use planner::geometry::{v2, Polyline, Vec2};
 use planner::predict::{predict_all, Mode, ModePoint};
 use planner::scene::{AgentClass, AgentState};
@@ -276,13 +276,7 @@ fn rpf_gradient_matches_finite_differences() {
 fn scene_field(name: &str, cfg: &Config) -> (planner::scene::Scenario, Field) {
     let sc = scenario(name);
     let preds = predict_all(&sc.map, &sc.agents, 0.0, &cfg.prediction, None);
-    let f = Field::build(
-        &sc.map,
-        &sc.agents,
-        &preds,
-        Some(EgoRoute { route: &sc.ego.route, reference: &sc.ego.reference }),
-        cfg,
-    );
+    let f = Field::of_scenario(&sc, &sc.agents, &preds, cfg);
     (sc, f)
 }
 
