@@ -4,3 +4,4 @@
 pub mod metrics;
 pub mod riskbench;
 pub mod scores;
+pub mod visibility;
