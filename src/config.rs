@@ -19,6 +19,37 @@ pub struct Config {
     pub grid: GridParams,
     pub vehicle: VehicleParams,
     pub plan: PlanParams,
+    pub risk: RiskParams,
+}
+
+/// Visibility polygon built from the ray endpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VisibilityShape {
+    /// Convex hull of the endpoints (the paper's choice).
+    Convex,
+    /// The exact star-shaped polygon.
+    Exact,
+}
+
+/// Risk identification on scenarios with a map (`planner risk`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RiskParams {
+    /// An actor is flagged risky when its score exceeds this [risk]. Default 20 (our choice).
+    pub threshold: f64,
+    /// Visibility rays over 2 pi [-]. Default 360.
+    pub rays: usize,
+    /// Visibility range [m]. Default 50.
+    pub max_range: f64,
+    /// Visibility polygon. Default convex (the paper's).
+    pub visibility: VisibilityShape,
+}
+
+impl Default for RiskParams {
+    fn default() -> Self {
+        RiskParams { threshold: 20.0, rays: 360, max_range: 50.0, visibility: VisibilityShape::Convex }
+    }
 }
 
 /// A value per agent class.
@@ -667,6 +698,12 @@ impl Config {
         }
         if pl.max_iterations == 0 {
             return Err(src.error("plan.max_iterations", "expected at least 1 iteration"));
+        }
+        if self.risk.rays < 8 {
+            return Err(src.error("risk.rays", "expected at least 8 rays"));
+        }
+        if self.risk.max_range <= 0.0 {
+            return Err(src.error("risk.max_range", "expected a positive range"));
         }
         let p = &self.prediction;
         if p.modes == 0 {

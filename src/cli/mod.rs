@@ -4,6 +4,7 @@ mod eval;
 mod field;
 pub mod plan;
 mod replay;
+mod risk;
 
 use std::path::{Path, PathBuf};
 
@@ -35,6 +36,8 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
     Field(field::FieldArgs),
+    /// Risk identification along the ego's closed-loop path: DIR/risk.json and DIR/risk.svg.
+    Risk(risk::RiskArgs),
     /// Risk identification on RiskBench and metric evaluation.
     #[command(subcommand)]
     Eval(eval::EvalCommand),
@@ -49,6 +52,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Field(a)) => field::run(&a),
         Some(Command::Replay(a)) => replay::run(&a),
         Some(Command::Eval(c)) => eval::run(&c),
+        Some(Command::Risk(a)) => risk::run(&a),
         Some(Command::Config) => {
             print!("{}", planner::config::DEFAULT_TOML);
             Ok(())

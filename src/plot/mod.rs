@@ -5,6 +5,7 @@ pub mod animation;
 pub mod field;
 pub mod plan;
 pub mod replay;
+pub mod risk;
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;

@@ -3,5 +3,6 @@
 
 pub mod metrics;
 pub mod riskbench;
+pub mod scene;
 pub mod scores;
 pub mod visibility;

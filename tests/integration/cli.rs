@@ -265,3 +265,31 @@ fn batch_replay_writes_a_summary() {
     assert!(table.contains("min dist") && table.contains("cut_in"));
     assert!(out.join("cut_in/report.json").exists());
 }
+
+#[test]
+fn risk_command_flags_the_risky_actor() {
+    let out = temp_dir("risk");
+    let r = planner()
+        .args(["risk", "--scenario", "scenarios/right_turn.toml", "--out"])
+        .arg(&out)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("risk.json")).unwrap()).unwrap();
+    let frames = v["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 71);
+    let flagged = |id: &str| {
+        frames.iter().any(|f| f["actors"].as_array().unwrap().iter().any(|a| a["id"] == id && a["flagged"] == true))
+    };
+    assert!(flagged("turner"), "the turner is flagged at some frame");
+    let svg = std::fs::read_to_string(out.join("risk.svg")).unwrap();
+    assert!(roxmltree::Document::parse(&svg).is_ok() && svg.contains("actor scores"));
+    // A scenario without a map is refused.
+    let dir = temp_dir("risk-nomap");
+    std::fs::create_dir_all(&dir).unwrap();
+    let nomap = dir.join("nomap.toml");
+    std::fs::write(&nomap, "name = \"n\"\nduration = 1.0\n[ego]\nx = 0.0\ny = 0.0\nyaw = 0.0\nv = 1.0\nlength = 4.5\nwidth = 1.8\nwheelbase = 2.7\ndesired_speed = 2.0\n").unwrap();
+    let r = planner().args(["risk", "--scenario"]).arg(&nomap).arg("--out").arg(dir.join("o")).output().unwrap();
+    assert_eq!(r.status.code(), Some(2));
+}

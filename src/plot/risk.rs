@@ -1,0 +1,86 @@
+//! `risk.svg`: a snapshot at the riskiest frame (field heatmap, agents, flagged actors boxed) and
+//! every actor's score against time with the threshold, like the paper's qualitative figure.
+
+use plotters::prelude::*;
+
+use super::{class_color, draw_agents, draw_heatmap, draw_map, drivable_mask, on_road_max, pe, view_size};
+use crate::field::Layers;
+use crate::geometry::box_corners;
+use crate::risk::scene::FrameRisk;
+use crate::scene::Scenario;
+use crate::sim::Trace;
+
+/// Renders the risk picture; `layers` is the field at frame `k`.
+pub fn render(
+    scenario: &Scenario,
+    trace: &Trace,
+    frames: &[FrameRisk],
+    k: usize,
+    layers: &Layers,
+    threshold: f64,
+) -> anyhow::Result<String> {
+    let grid = layers.grid;
+    let extent = grid.extent();
+    let (w, h) = view_size(&extent, 640.0);
+    let size = (w + 70 + 520, h + 70);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        let (main, side) = root.split_horizontally(w + 70);
+        let inside = drivable_mask(&scenario.map, &grid);
+        let t = frames[k].t;
+        let mut chart = ChartBuilder::on(&main)
+            .margin(10)
+            .caption(format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name), ("sans-serif", 14))
+            .x_label_area_size(30)
+            .y_label_area_size(45)
+            .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
+            .map_err(pe)?;
+        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 10)).draw().map_err(pe)?;
+        draw_heatmap(&mut chart, &grid, &layers.total, on_road_max(&layers.total, &inside))?;
+        draw_map(&mut chart, &scenario.map, &grid, &inside)?;
+        draw_agents(&mut chart, &scenario.agents, &[], t)?;
+        let s = &trace.steps[k];
+        let mut ego: Vec<(f64, f64)> =
+            box_corners(crate::geometry::v2(s.x, s.y), s.yaw, trace.footprint.length, trace.footprint.width)
+                .iter()
+                .map(|p| (p.x, p.y))
+                .collect();
+        ego.push(ego[0]);
+        chart.draw_series(std::iter::once(PathElement::new(ego, RGBColor(0, 255, 140).stroke_width(2)))).map_err(pe)?;
+        for (i, a) in frames[k].actors.iter().enumerate() {
+            if let (true, Some(st)) = (a.flagged, trace.agents[k][i]) {
+                let ag = &scenario.agents[i];
+                let mut c: Vec<(f64, f64)> =
+                    box_corners(st.pos, st.yaw, ag.length + 1.0, ag.width + 1.0).iter().map(|p| (p.x, p.y)).collect();
+                c.push(c[0]);
+                chart.draw_series(std::iter::once(PathElement::new(c, RED.stroke_width(3)))).map_err(pe)?;
+            }
+        }
+        let t_end = frames.last().map_or(1.0, |f| f.t).max(1e-3);
+        let top = frames.iter().flat_map(|f| f.actors.iter().filter_map(|a| a.score)).fold(threshold * 1.5, f64::max);
+        let mut ts = ChartBuilder::on(&side)
+            .margin(12)
+            .caption("actor scores (threshold dashed)", ("sans-serif", 13))
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..t_end, 0.0..top * 1.05)
+            .map_err(pe)?;
+        ts.configure_mesh().x_desc("t [s]").y_desc("score").label_style(("sans-serif", 10)).draw().map_err(pe)?;
+        for (i, a) in scenario.agents.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = frames.iter().filter_map(|f| f.actors[i].score.map(|v| (f.t, v))).collect();
+            let color = class_color(a.class);
+            let dark = RGBColor(color.0 / 2, color.1 / 2, color.2 / 2);
+            ts.draw_series(std::iter::once(PathElement::new(pts, dark.stroke_width(2))))
+                .map_err(pe)?
+                .label(a.id.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], dark));
+        }
+        ts.draw_series(DashedLineSeries::new(vec![(0.0, threshold), (t_end, threshold)], 6, 4, RED.stroke_width(1)))
+            .map_err(pe)?;
+        ts.configure_series_labels().border_style(BLACK).label_font(("sans-serif", 11)).draw().map_err(pe)?;
+        root.present().map_err(pe)?;
+    }
+    Ok(svg)
+}
