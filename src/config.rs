@@ -44,11 +44,30 @@ pub struct RiskParams {
     pub max_range: f64,
     /// Visibility polygon. Default convex (the paper's).
     pub visibility: VisibilityShape,
+    /// Scores look at the ego footprint grown by this on every side [m]. Default 0.
+    pub score_margin: f64,
+    /// RiskBench tracks: velocity fitted over this much history [s]. Default 0.5.
+    pub velocity_window: f64,
+    /// Kalman baseline: forecast horizon and lead-time discount [s]. Default 3.0 and 1.5.
+    pub kalman_horizon: f64,
+    pub kalman_discount: f64,
+    /// Seed of the random baseline. Default 7.
+    pub seed: u64,
 }
 
 impl Default for RiskParams {
     fn default() -> Self {
-        RiskParams { threshold: 20.0, rays: 360, max_range: 50.0, visibility: VisibilityShape::Convex }
+        RiskParams {
+            threshold: 20.0,
+            rays: 360,
+            max_range: 50.0,
+            visibility: VisibilityShape::Convex,
+            score_margin: 0.0,
+            velocity_window: 0.5,
+            kalman_horizon: 3.0,
+            kalman_discount: 1.5,
+            seed: 7,
+        }
     }
 }
 
@@ -701,6 +720,18 @@ impl Config {
         }
         if self.risk.rays < 8 {
             return Err(src.error("risk.rays", "expected at least 8 rays"));
+        }
+        for (name, v) in [
+            ("risk.velocity_window", self.risk.velocity_window),
+            ("risk.kalman_horizon", self.risk.kalman_horizon),
+            ("risk.kalman_discount", self.risk.kalman_discount),
+        ] {
+            if v <= 0.0 {
+                return Err(src.error(name, format!("expected a positive number, found {v}")));
+            }
+        }
+        if self.risk.score_margin < 0.0 {
+            return Err(src.error("risk.score_margin", "expected a margin >= 0"));
         }
         if self.risk.max_range <= 0.0 {
             return Err(src.error("risk.max_range", "expected a positive range"));

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use planner::risk::metrics::{best_threshold, score_at, score_flags, GroundTruth, Metrics, PerTriple};
 use planner::risk::riskbench::{load_ground_truth, load_predictions, States};
-use planner::risk::scores::{score, Ablation, EvalSettings, Method};
+use planner::risk::scores::{score, Ablation, Method};
 use planner::InputError;
 
 #[derive(Debug, Subcommand)]
@@ -198,7 +198,6 @@ pub fn score_folder(
     if let Some((k, n)) = shard {
         files = files.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, f)| f).collect();
     }
-    let settings = EvalSettings::default();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<ScenarioResult>>> = Mutex::new((0..files.len()).map(|_| None).collect());
@@ -212,7 +211,7 @@ pub fn score_folder(
                     break;
                 }
                 let r = States::load(&files[i])
-                    .map(|st| (st.name.clone(), score(&st, method, ablation, cfg, &settings)))
+                    .map(|st| (st.name.clone(), score(&st, method, ablation, cfg)))
                     .map_err(|e| e.to_string());
                 results.lock().unwrap()[i] = Some(r);
                 let d = done.fetch_add(1, Ordering::SeqCst) + 1;

@@ -38,24 +38,6 @@ pub enum Ablation {
     NoRpf,
 }
 
-/// Settings of the evaluation (not of the field, which comes from the config).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct EvalSettings {
-    /// Velocity estimation window [s].
-    pub window: f64,
-    /// Kalman forecast horizon [s] and lead-time discount [s].
-    pub kalman_horizon: f64,
-    pub kalman_discount: f64,
-    /// Seed of the random baseline.
-    pub seed: u64,
-}
-
-impl Default for EvalSettings {
-    fn default() -> Self {
-        EvalSettings { window: 0.5, kalman_horizon: 3.0, kalman_discount: 1.5, seed: 7 }
-    }
-}
-
 /// Scores of one scenario and what was skipped.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ScenarioScores {
@@ -135,7 +117,8 @@ impl Kalman {
 }
 
 /// Scores every (frame, actor) of `states` with `method`.
-pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config, s: &EvalSettings) -> ScenarioScores {
+pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) -> ScenarioScores {
+    let s = &cfg.risk;
     let mut cfg = cfg.clone();
     match ablation {
         Ablation::NoVelocityWidth => cfg.field.ablation.no_velocity_width = true,
@@ -145,11 +128,20 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config, 
     }
     let maf = cfg.effective_maf();
     let (m_v, t_factor) = (maf.mass.car, maf.type_factor.car);
-    let footprint = Footprint::new(CAR.0, CAR.1, 0.0, cfg.plan.footprint_samples_long, cfg.plan.footprint_samples_lat);
+    // The ego footprint, grown by the score margin, sampled a little more densely when grown.
+    let grow = cfg.risk.score_margin;
+    let extra = if grow > 0.0 { 2 } else { 0 };
+    let footprint = Footprint::new(
+        CAR.0 + 2.0 * grow,
+        CAR.1 + 2.0 * grow,
+        0.0,
+        cfg.plan.footprint_samples_long + extra,
+        cfg.plan.footprint_samples_lat + extra,
+    );
     let steps = (cfg.prediction.horizon / cfg.prediction.dt).round() as usize;
     let mut out = ScenarioScores::default();
     let mut filters: BTreeMap<String, Kalman> = BTreeMap::new();
-    for (frame, actors) in tracks(states, s.window) {
+    for (frame, actors) in tracks(states, s.velocity_window) {
         let t = frame as f64 / HZ;
         let mut row = BTreeMap::new();
         for (id, tr) in actors {
