@@ -32,6 +32,17 @@ pub enum VisibilityShape {
     Exact,
 }
 
+/// How an actor's score is read from the field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoreVariant {
+    /// (a) The largest value of actor i's own field over the ego footprint (default).
+    Footprint,
+    /// (b) The largest value over the grid of F_ego * F_i, F_ego the MAF of the ego's planned path
+    /// (EDRF's interaction risk). `planner risk` only: RiskBench states carry no ego plan.
+    Interaction,
+}
+
 /// Risk identification on scenarios with a map (`planner risk`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -53,6 +64,8 @@ pub struct RiskParams {
     pub kalman_discount: f64,
     /// Seed of the random baseline. Default 7.
     pub seed: u64,
+    /// Score variant for `planner risk`. Default footprint.
+    pub score: ScoreVariant,
 }
 
 impl Default for RiskParams {
@@ -67,6 +80,7 @@ impl Default for RiskParams {
             kalman_horizon: 3.0,
             kalman_discount: 1.5,
             seed: 7,
+            score: ScoreVariant::Footprint,
         }
     }
 }

@@ -4,10 +4,12 @@
 
 use serde::Serialize;
 
-use crate::config::{Config, VisibilityShape};
-use crate::field::Field;
+use crate::config::{Config, ScoreVariant, VisibilityShape};
+use crate::field::maf::ModeField;
+use crate::field::{Field, Grid, Scratch};
 use crate::geometry::{heading, left_normal, v2};
 use crate::predict::predict_all;
+use crate::predict::{Mode, ModePoint};
 use crate::scene::Scenario;
 use crate::sim::contact::Box2;
 use crate::sim::Trace;
@@ -35,11 +37,22 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
         VisibilityShape::Convex => Shape::Convex,
         VisibilityShape::Exact => Shape::Exact,
     };
+    let mut scratch = Scratch::default();
     trace
         .steps
         .iter()
         .zip(&trace.agents)
-        .map(|(s, states)| {
+        .enumerate()
+        .map(|(k, (s, states))| {
+            let ego_field = (cfg.risk.score == ScoreVariant::Interaction)
+                .then(|| ego_plan_field(&trace.plans[k], trace.dt, cfg))
+                .flatten();
+            let grid = Grid::centred(v2(s.x, s.y), 60.0, 60.0, 0.5);
+            let ego_grid = ego_field.as_ref().map(|f| {
+                let mut g = vec![0.0; grid.len()];
+                f.raster_add(&grid, &mut scratch, &mut g);
+                g
+            });
             let preds = predict_all(&scenario.map, &scenario.agents, s.t, &cfg.prediction, None);
             let field = Field::of_scenario(scenario, &scenario.agents, &preds, cfg);
             let boxes: Vec<_> = scenario
@@ -65,16 +78,43 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
                 .enumerate()
                 .map(|(i, a)| {
                     let visible = states[i].is_some_and(|st| vis.contains(st.pos));
-                    let score = field.agents.iter().find(|f| f.agent == i).filter(|_| visible).map(|f| {
-                        fp.samples
-                            .iter()
-                            .map(|b| f.value_at(v2(s.x, s.y) + h * (b.x - fp.center_offset) + n * b.y, None))
-                            .fold(0.0, f64::max)
-                    });
+                    let score =
+                        field.agents.iter().find(|f| f.agent == i).filter(|_| visible).map(|f| match &ego_grid {
+                            Some(eg) => {
+                                let mut own = vec![0.0; grid.len()];
+                                f.raster_add(&grid, &mut scratch, &mut own);
+                                own.iter().zip(eg).map(|(a, b)| a * b).fold(0.0, f64::max)
+                            }
+                            None => fp
+                                .samples
+                                .iter()
+                                .map(|b| f.value_at(v2(s.x, s.y) + h * (b.x - fp.center_offset) + n * b.y, None))
+                                .fold(0.0, f64::max),
+                        });
                     ActorRisk { id: a.id.clone(), score, flagged: score.is_some_and(|v| v > cfg.risk.threshold) }
                 })
                 .collect();
             FrameRisk { t: s.t, actors }
         })
         .collect()
+}
+
+/// The MAF of the ego's planned path (footprint centres every `dt`), as a car.
+fn ego_plan_field(plan: &[crate::geometry::Vec2], dt: f64, cfg: &Config) -> Option<ModeField> {
+    let points: Vec<ModePoint> = plan
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let v = if j + 1 < plan.len() {
+                (plan[j + 1] - p).norm() / dt
+            } else if j > 0 {
+                (p - plan[j - 1]).norm() / dt
+            } else {
+                0.0
+            };
+            ModePoint { t: j as f64 * dt, pos: *p, v }
+        })
+        .collect();
+    let maf = cfg.effective_maf();
+    ModeField::new(&Mode { probability: 1.0, points }, maf.mass.car, maf.type_factor.car, &maf)
 }

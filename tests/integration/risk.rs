@@ -109,3 +109,27 @@ fn bad_eval_inputs_exit_2() {
         .unwrap();
     assert_eq!(r.status.code(), Some(2));
 }
+
+#[test]
+fn both_score_variants_rank_the_turning_car_first() {
+    use planner::config::{Config, ScoreVariant};
+    let sc = crate::common::scenario("right_turn");
+    let (_, trace) = planner::sim::replay(&sc, &Config::default(), &Default::default(), "t").unwrap();
+    for variant in [ScoreVariant::Footprint, ScoreVariant::Interaction] {
+        let mut cfg = Config::default();
+        cfg.risk.score = variant;
+        let frames = planner::risk::scene::identify(&sc, &cfg, &trace);
+        let peak = |id: &str| {
+            frames
+                .iter()
+                .flat_map(|f| f.actors.iter().filter(|a| a.id == id).filter_map(|a| a.score))
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            peak("turner") > 5.0 * peak("oncoming"),
+            "{variant:?}: turner {} vs oncoming {}",
+            peak("turner"),
+            peak("oncoming")
+        );
+    }
+}
