@@ -189,12 +189,7 @@ pub fn score_folder(
     cfg: &planner::Config,
     shard: Option<(usize, usize)>,
 ) -> anyhow::Result<(PerTriple<f64>, Counts)> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| InputError::new(dir.display().to_string(), "", format!("cannot read the states folder: {e}")))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    files.sort();
+    let mut files = super::list_files(dir, "json")?;
     if let Some((k, n)) = shard {
         files = files.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, f)| f).collect();
     }

@@ -77,3 +77,14 @@ pub fn ensure_dir(dir: &PathBuf) -> anyhow::Result<()> {
 pub fn write(path: &Path, contents: &str) -> anyhow::Result<()> {
     std::fs::write(path, contents).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
 }
+
+/// The files with extension `ext` in `dir`, sorted.
+pub fn list_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, InputError> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| InputError::new(dir.display().to_string(), "", format!("cannot read the folder: {e}")))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == ext))
+        .collect();
+    files.sort();
+    Ok(files)
+}

@@ -116,12 +116,7 @@ struct Row {
 }
 
 fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::Result<()> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| InputError::new(dir.display().to_string(), "", format!("cannot read the folder: {e}")))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
+    let files = super::list_files(dir, "toml")?;
     if files.is_empty() {
         return Err(InputError::new(
             dir.display().to_string(),

@@ -108,12 +108,6 @@ impl Footprint {
         v2(x, y) + heading(yaw) * self.center_offset
     }
 
-    /// Field values at the samples (for reporting).
-    pub fn peak(&self, field: &Field, x: f64, y: f64, yaw: f64) -> f64 {
-        let (h, n) = (heading(yaw), left_normal(heading(yaw)));
-        self.samples.iter().map(|b| field.value(v2(x, y) + h * b.x + n * b.y)).fold(0.0, f64::max)
-    }
-
     /// R_hat at pose (x, y, yaw) with gradient and PSD curvature, for the whole field and for
     /// the agents' part.
     /// `tau` selects the field that many seconds into the prediction (see `Field::value_grad_split_at`).

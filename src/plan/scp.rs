@@ -164,17 +164,16 @@ impl Problem<'_> {
     }
 
     /// Data of state `x` at step `k`.
-    fn step_data(&self, k: usize, x: &State) -> StepData {
+    fn step_data(&self, k: usize, x: &State, ahead: &[bool]) -> StepData {
         let p = self.params;
         let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
-        let ahead = self.ahead();
         let risk = self.footprint.risk_selected(
             self.field,
             x[0],
             x[1],
             x[YAW],
             tau,
-            Some(&ahead),
+            Some(ahead),
             p.footprint_aggregation,
             p.smooth_max_sharpness,
         );
@@ -199,8 +198,9 @@ impl Problem<'_> {
     }
 
     /// Which agents the risk budget covers: those not more than one ego length behind the ego's
-    /// rear at the planning instant (the field's agents in order); alongside and ahead count. Risk from traffic behind is the follower's to manage; it
-    /// stays in the cost but does not push the ego.
+    /// rear at the planning instant (the field's agents in order); alongside and ahead count. Risk
+    /// from traffic behind is the follower's to manage; it stays in the cost but does not push the
+    /// ego. Computed once per trajectory evaluation.
     fn ahead(&self) -> Vec<bool> {
         let c = self.footprint.center(self.x0[0], self.x0[1], self.x0[YAW]);
         let h = heading(self.x0[YAW]);
@@ -263,7 +263,8 @@ impl Problem<'_> {
 
     fn evaluate(&self, us: Vec<Input>) -> Trajectory {
         let xs = self.model.rollout(&self.x0, &us, self.params.dt);
-        let steps: Vec<StepData> = xs.iter().enumerate().map(|(k, x)| self.step_data(k, x)).collect();
+        let ahead = self.ahead();
+        let steps: Vec<StepData> = xs.iter().enumerate().map(|(k, x)| self.step_data(k, x, &ahead)).collect();
         let cost = self.cost(&xs, &us, &steps);
         Trajectory { xs, us, steps, cost }
     }
@@ -309,8 +310,9 @@ impl Problem<'_> {
         let mut x = self.x0;
         let mut travelled = 0.0;
         let mut us = Vec::with_capacity(self.n());
+        let ahead = self.ahead();
         for k in 0..self.n() {
-            let d = self.step_data(k, &x);
+            let d = self.step_data(k, &x, &ahead);
             let look = (2.0 + 0.8 * x[V]).max(4.0);
             let goal = self.route.reference.point_at(d.rp.s + look);
             let rel = goal - Vec2::new(x[0], x[1]);

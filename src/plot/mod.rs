@@ -272,3 +272,28 @@ pub fn time_panel(
     chart.draw_series(LineSeries::new(t.iter().zip(y).map(|(a, b)| (*a, *b)), color.stroke_width(2))).map_err(pe)?;
     Ok(())
 }
+
+/// A map view over `extent` in `area` with a caption and metre axes (equal scales when the area
+/// was sized by [`view_size`]).
+pub fn map_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    extent: &Aabb,
+    title: &str,
+) -> anyhow::Result<MapChart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .caption(title, ("sans-serif", 14))
+        .x_label_area_size(30)
+        .y_label_area_size(45)
+        .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
+        .map_err(pe)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style(("sans-serif", 10))
+        .draw()
+        .map_err(pe)?;
+    Ok(chart)
+}

@@ -4,7 +4,8 @@
 use plotters::prelude::*;
 
 use super::{
-    draw_agents, draw_ego, draw_heatmap, draw_map, drivable_mask, on_road_max, pe, time_panel as panel, view_size,
+    draw_agents, draw_ego, draw_heatmap, draw_map, drivable_mask, map_chart, on_road_max, pe, time_panel as panel,
+    view_size,
 };
 use crate::field::Layers;
 use crate::plan::footprint::Footprint;
@@ -37,21 +38,7 @@ pub fn render(
             "{}: plan ({:?}, {} SCP iterations, {:.1} ms)",
             scenario.name, plan.status, plan.iterations, plan.solve_ms
         );
-        let mut chart = ChartBuilder::on(&main)
-            .margin(10)
-            .caption(title, ("sans-serif", 15))
-            .x_label_area_size(30)
-            .y_label_area_size(45)
-            .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
-            .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x [m]")
-            .y_desc("y [m]")
-            .label_style(("sans-serif", 11))
-            .draw()
-            .map_err(pe)?;
+        let mut chart = map_chart(&main, &extent, &title)?;
         draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
         draw_agents(&mut chart, &scenario.agents, predictions, 0.0)?;

@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 
-use super::{class_color, draw_map, drivable_mask, pe, time_panel as panel, view_size};
+use super::{class_color, draw_map, drivable_mask, map_chart, pe, time_panel as panel, view_size};
 use crate::field::Grid;
 use crate::geometry::{Aabb, Vec2};
 use crate::scene::Scenario;
@@ -36,21 +36,7 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace) -> anyhow::Re
             .collision
             .as_ref()
             .map_or("no collision".to_string(), |c| format!("collision with {} at {:.1} s", c.agent, c.t));
-        let mut chart = ChartBuilder::on(&main)
-            .margin(10)
-            .caption(format!("{}: closed loop, {collision}", scenario.name), ("sans-serif", 14))
-            .x_label_area_size(30)
-            .y_label_area_size(45)
-            .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
-            .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x [m]")
-            .y_desc("y [m]")
-            .label_style(("sans-serif", 10))
-            .draw()
-            .map_err(pe)?;
+        let mut chart = map_chart(&main, &extent, &format!("{}: closed loop, {collision}", scenario.name))?;
         let inside = drivable_mask(&scenario.map, &grid);
         let mut rects = Vec::new();
         for j in 0..grid.ny {

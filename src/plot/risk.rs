@@ -3,7 +3,7 @@
 
 use plotters::prelude::*;
 
-use super::{class_color, draw_agents, draw_heatmap, draw_map, drivable_mask, on_road_max, pe, view_size};
+use super::{class_color, draw_agents, draw_heatmap, draw_map, drivable_mask, map_chart, on_road_max, pe, view_size};
 use crate::field::Layers;
 use crate::geometry::box_corners;
 use crate::risk::scene::FrameRisk;
@@ -30,14 +30,8 @@ pub fn render(
         let (main, side) = root.split_horizontally(w + 70);
         let inside = drivable_mask(&scenario.map, &grid);
         let t = frames[k].t;
-        let mut chart = ChartBuilder::on(&main)
-            .margin(10)
-            .caption(format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name), ("sans-serif", 14))
-            .x_label_area_size(30)
-            .y_label_area_size(45)
-            .build_cartesian_2d(extent.min.x..extent.max.x, extent.min.y..extent.max.y)
-            .map_err(pe)?;
-        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 10)).draw().map_err(pe)?;
+        let mut chart =
+            map_chart(&main, &extent, &format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name))?;
         draw_heatmap(&mut chart, &grid, &layers.total, on_road_max(&layers.total, &inside))?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
         draw_agents(&mut chart, &scenario.agents, &[], t)?;

@@ -92,8 +92,8 @@ pub struct Report {
 }
 
 /// The ego's box at a rear-axle state.
-pub fn ego_box(fp: &Footprint, x: &State) -> Option<Box2> {
-    Some(Box2 { c: fp.center(x[0], x[1], x[2]), yaw: x[2], length: fp.length, width: fp.width })
+pub fn ego_box(fp: &Footprint, x: &State) -> Box2 {
+    Box2 { c: fp.center(x[0], x[1], x[2]), yaw: x[2], length: fp.length, width: fp.width }
 }
 
 /// Boxes of the agents present.
@@ -144,7 +144,7 @@ pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
             s.v,
             s.steer,
         );
-        let eb = ego_box(fp, &x).unwrap();
+        let eb = ego_box(fp, &x);
         for (i, b) in agent_boxes(&scenario.agents, &trace.agents[k]) {
             let d = contact::distance(&eb, &b);
             if d < min_distance.value {

@@ -15,7 +15,7 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::error::InputError;
 use crate::field::Field;
-use crate::geometry::{heading, Vec2};
+use crate::geometry::Vec2;
 use crate::plan::footprint::Footprint;
 use crate::plan::model::{Bicycle, Input, State};
 use crate::plan::obstacles::Obstacles;
@@ -188,12 +188,11 @@ pub fn replay(
         let tau = p.time_indexed_field.then_some(since as f64 * dt);
         let r = footprint.risk(field, x[0], x[1], x[2], tau, p.footprint_aggregation, p.smooth_max_sharpness);
         (log.risk, log.agent_risk) = (r.total.value, r.agents.value);
-        log.min_distance = metrics::ego_box(&footprint, &x).map_or(f64::INFINITY, |eb| {
-            metrics::agent_boxes(&scenario.agents, &states)
-                .iter()
-                .map(|(_, b)| contact::distance(&eb, b))
-                .fold(f64::INFINITY, f64::min)
-        });
+        let eb = metrics::ego_box(&footprint, &x);
+        log.min_distance = metrics::agent_boxes(&scenario.agents, &states)
+            .iter()
+            .map(|(_, b)| contact::distance(&eb, b))
+            .fold(f64::INFINITY, f64::min);
         trace.plans.push(pl.states.iter().skip(since).map(|s| footprint.center(s[0], s[1], s[2])).collect());
         trace.agents.push(states.clone());
         if !last {
@@ -226,9 +225,4 @@ pub fn replay(
 fn shifted(p: &Plan, k: usize) -> Vec<Input> {
     let n = p.inputs.len();
     (0..n).map(|i| p.inputs[(i + k).min(n - 1)]).map(|u| Input::new(u[0], u[1])).collect()
-}
-
-/// The ego's velocity vector from a state.
-pub fn ego_velocity(x: &State) -> Vec2 {
-    heading(x[2]) * x[3]
 }
