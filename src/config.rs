@@ -20,6 +20,25 @@ pub struct Config {
     pub vehicle: VehicleParams,
     pub plan: PlanParams,
     pub risk: RiskParams,
+    pub commonroad: CommonRoadParams,
+}
+
+/// CommonRoad import and solution export.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommonRoadParams {
+    /// The ego's vehicle type, CommonRoad's numbering: 1 Ford Escort, 2 BMW 320i, 3 VW Vanagon.
+    /// It sets the ego's size, wheelbase, rear-axle position and steering limits on import, and
+    /// the solution's vehicle id (`KS<type>`). Default 2 (CommonRoad's usual choice).
+    pub vehicle_type: u8,
+    /// Cost function named in the solution's benchmark id. Default `JB1`.
+    pub cost_function: String,
+}
+
+impl Default for CommonRoadParams {
+    fn default() -> Self {
+        CommonRoadParams { vehicle_type: 2, cost_function: "JB1".into() }
+    }
 }
 
 /// Visibility polygon built from the ray endpoints.
@@ -405,6 +424,9 @@ pub struct VehicleParams {
     pub max_steer_rate: f64,
     /// Lateral acceleration used to cap the desired speed on curves [m/s^2]. Default 2.5.
     pub comfort_lat_accel: f64,
+    /// Lateral-acceleration limit of the plan, `v^2 tan(steer) / L` (soft, as the steering
+    /// bound) [m/s^2]. Default 4.0, below nuPlan's comfort bound 4.89 and well inside tyre limits.
+    pub max_lat_accel: f64,
 }
 
 impl Default for VehicleParams {
@@ -417,6 +439,7 @@ impl Default for VehicleParams {
             max_steer: 0.6,
             max_steer_rate: 0.6,
             comfort_lat_accel: 2.5,
+            max_lat_accel: 4.0,
         }
     }
 }
@@ -611,6 +634,7 @@ impl Config {
             ("grid.size_x", self.grid.size_x),
             ("grid.size_y", self.grid.size_y),
             ("grid.resolution", self.grid.resolution),
+            ("vehicle.max_lat_accel", self.vehicle.max_lat_accel),
         ];
         for (name, v) in positive {
             if v <= 0.0 {
@@ -649,6 +673,26 @@ impl Config {
         }
         if m.sigma_min > m.sigma_max {
             return Err(src.error("field.maf.sigma_min", "expected sigma_min <= sigma_max"));
+        }
+        if crate::io::commonroad::VehicleType::of(self.commonroad.vehicle_type).is_none() {
+            return Err(src.error(
+                "commonroad.vehicle_type",
+                format!(
+                    "expected 1 (Ford Escort), 2 (BMW 320i) or 3 (VW Vanagon), found {}",
+                    self.commonroad.vehicle_type
+                ),
+            ));
+        }
+        if !["JB1", "SA1", "WX1", "SM1", "SM2", "SM3", "MW1", "TR1", "TR2"]
+            .contains(&self.commonroad.cost_function.as_str())
+        {
+            return Err(src.error(
+                "commonroad.cost_function",
+                format!(
+                    "expected a CommonRoad cost function id (JB1, SA1, WX1, SM1, SM2, SM3, MW1, TR1, TR2), found `{}`",
+                    self.commonroad.cost_function
+                ),
+            ));
         }
         for (name, s) in [("pedestrian", self.field.vrf.pedestrian), ("bicycle", self.field.vrf.bicycle)] {
             if s.gamma_v <= s.delta_v {

@@ -29,7 +29,9 @@ impl fmt::Display for InputError {
         if let Some((line, col)) = self.position {
             write!(f, ":{line}:{col}")?;
         }
-        if !self.field.is_empty() {
+        if self.field.starts_with('<') {
+            write!(f, ": element {}", self.field)?;
+        } else if !self.field.is_empty() {
             write!(f, ": field `{}`", self.field)?;
         }
         // One line: fold any newline the underlying parser put in.

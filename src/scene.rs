@@ -234,11 +234,68 @@ impl EgoState {
     }
 }
 
-/// A circular goal region.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The place part of a goal region.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GoalShape {
+    Circle { center: Vec2, radius: f64 },
+    Polygon(Polygon),
+}
+
+impl GoalShape {
+    pub fn contains(&self, p: Vec2) -> bool {
+        match self {
+            GoalShape::Circle { center, radius } => (p - center).norm() <= *radius,
+            GoalShape::Polygon(poly) => poly.contains(p),
+        }
+    }
+
+    /// A representative point (circle centre, polygon vertex mean).
+    pub fn center(&self) -> Vec2 {
+        match self {
+            GoalShape::Circle { center, .. } => *center,
+            GoalShape::Polygon(poly) => {
+                poly.points.iter().fold(Vec2::zeros(), |a, p| a + p) / poly.points.len().max(1) as f64
+            }
+        }
+    }
+}
+
+/// A goal region, as in CommonRoad: the footprint centre inside one of the shapes (or on one of
+/// the lanes), and, where given, time, speed and heading within their closed intervals.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Goal {
-    pub pos: Vec2,
-    pub radius: f64,
+    pub shapes: Vec<GoalShape>,
+    /// Goal lanes (indices into `Map::lanes`); their polygons are among `shapes`.
+    pub lanes: Vec<usize>,
+    /// Time window [s].
+    pub time: Option<[f64; 2]>,
+    /// Speed window [m/s].
+    pub speed: Option<[f64; 2]>,
+    /// Heading window [rad], taken modulo 2 pi.
+    pub yaw: Option<[f64; 2]>,
+}
+
+impl Goal {
+    /// A representative goal point: the mean of the shapes' centres.
+    pub fn center(&self) -> Vec2 {
+        self.shapes.iter().fold(Vec2::zeros(), |a, s| a + s.center()) / self.shapes.len().max(1) as f64
+    }
+
+    /// Whether the place part holds (position only; a goal without shapes is anywhere).
+    pub fn contains(&self, p: Vec2) -> bool {
+        self.shapes.is_empty() || self.shapes.iter().any(|s| s.contains(p))
+    }
+
+    /// Whether a state at time `t` satisfies every part of the goal (time with a 1e-6 s slack).
+    pub fn reached(&self, t: f64, p: Vec2, yaw: f64, v: f64) -> bool {
+        let within = |w: Option<[f64; 2]>, x: f64, eps: f64| w.is_none_or(|[a, b]| x >= a - eps && x <= b + eps);
+        let yaw_ok = self.yaw.is_none_or(|[a, b]| {
+            // Shift yaw by whole turns into [a, a + 2 pi) and test against the window.
+            let y = a + (yaw - a).rem_euclid(std::f64::consts::TAU);
+            y <= b + 1e-9 || (b - a) >= std::f64::consts::TAU
+        });
+        self.contains(p) && within(self.time, t, 1e-6) && within(self.speed, v, 1e-9) && yaw_ok
+    }
 }
 
 /// The ego vehicle with its task.
@@ -248,6 +305,13 @@ pub struct Ego {
     pub length: f64,
     pub width: f64,
     pub wheelbase: f64,
+    /// Distance from the footprint centre back to the rear axle, the model's reference point [m]
+    /// (half the wheelbase unless the vehicle says otherwise, e.g. CommonRoad's parameter b).
+    pub rear_offset: f64,
+    /// The vehicle's own steering-angle and steering-rate limits [rad, rad/s]; the planner uses
+    /// the smaller of these and the config's.
+    pub max_steer: Option<f64>,
+    pub max_steer_rate: Option<f64>,
     /// Desired cruise speed [m/s].
     pub desired_speed: f64,
     /// Route as lane indices, in order (empty when the scenario has no map).
@@ -269,4 +333,22 @@ pub struct Scenario {
     pub map: Map,
     pub agents: Vec<Agent>,
     pub ego: Ego,
+    /// The recorded vehicle the task was cut from, when the scenario keeps it (not traffic; the
+    /// progress reference).
+    pub logged_ego: Option<Agent>,
+    /// Where the scenario came from, when it came from CommonRoad (for solution export).
+    pub commonroad: Option<CommonRoadInfo>,
+}
+
+/// The CommonRoad identity of a scenario: what a solution file must name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommonRoadInfo {
+    /// Scenario id, e.g. `USA_US101-3_1_T-1`.
+    pub benchmark_id: String,
+    /// Format version, `2018b` or `2020a`.
+    pub version: String,
+    pub planning_problem_id: i64,
+    /// The time step that scenario time 0 corresponds to.
+    pub initial_time_step: i64,
 }

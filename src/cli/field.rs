@@ -68,7 +68,7 @@ struct FieldReport {
 
 pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
-    let scenario = planner::io::scenario::load(&a.scenario)?;
+    let scenario = super::load_scenario(&a.scenario, &cfg)?;
     if !(a.time >= 0.0 && a.time <= scenario.duration) {
         return Err(InputError::new(
             "--time",

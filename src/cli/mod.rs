@@ -2,6 +2,7 @@
 
 mod eval;
 mod field;
+mod import;
 pub mod plan;
 mod replay;
 mod risk;
@@ -41,6 +42,9 @@ pub enum Command {
     /// Risk identification on RiskBench and metric evaluation.
     #[command(subcommand)]
     Eval(eval::EvalCommand),
+    /// Convert a scenario from another format into scenario TOML.
+    #[command(subcommand)]
+    Import(import::ImportCommand),
     /// Print the default configuration (every parameter with unit, default and source).
     Config,
 }
@@ -53,6 +57,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Replay(a)) => replay::run(&a),
         Some(Command::Eval(c)) => eval::run(&c),
         Some(Command::Risk(a)) => risk::run(&a),
+        Some(Command::Import(c)) => import::run(&c),
         Some(Command::Config) => {
             print!("{}", planner::config::DEFAULT_TOML);
             Ok(())
@@ -66,6 +71,16 @@ pub fn load_config(path: Option<&Path>) -> Result<Config, InputError> {
         Some(p) => Config::load(p),
         None => Ok(Config::default()),
     }
+}
+
+/// Loads a scenario (TOML, or CommonRoad XML imported with the config's `[commonroad]`
+/// parameters), printing the importer's notes on stderr.
+pub fn load_scenario(path: &Path, cfg: &Config) -> Result<planner::scene::Scenario, InputError> {
+    let (scenario, notes) = planner::io::scenario::load_with(path, &cfg.commonroad)?;
+    for n in notes {
+        eprintln!("note: {}: {n}", path.display());
+    }
+    Ok(scenario)
 }
 
 /// Creates the output directory.

@@ -33,9 +33,9 @@ pub struct PlanArgs {
     pub dump_problem: Option<PathBuf>,
 }
 
-pub fn load_scenario(path: Option<&Path>) -> anyhow::Result<Scenario> {
+pub fn load_scenario(path: Option<&Path>, cfg: &planner::Config) -> anyhow::Result<Scenario> {
     Ok(match path {
-        Some(p) => planner::io::scenario::load(p)?,
+        Some(p) => super::load_scenario(p, cfg)?,
         None => planner::io::scenario::parse(DEFAULT_SCENARIO.0, DEFAULT_SCENARIO.1)?,
     })
 }
@@ -63,7 +63,7 @@ struct DumpedProblem<'a> {
 
 pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
-    let scenario = load_scenario(a.scenario.as_deref())?;
+    let scenario = load_scenario(a.scenario.as_deref(), &cfg)?;
     let setup = Setup::new(scenario, cfg);
     let problem = setup.problem();
     let mut solver = QpSolver::new(setup.cfg.plan.qp_max_iterations);

@@ -53,13 +53,19 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
 
 /// Replays one scenario and writes its files into `out`.
 pub fn replay_one(path: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::Result<Report> {
-    let scenario = planner::io::scenario::load(path)?;
+    let scenario = super::load_scenario(path, cfg)?;
     let (report, trace) = replay(&scenario, cfg, opts, &path.display().to_string())?;
     super::ensure_dir(&out.to_path_buf())?;
     super::write(&out.join("report.json"), &serde_json::to_string_pretty(&report)?)?;
     super::write(&out.join("steps.csv"), &steps_csv(&trace))?;
     super::write(&out.join("replay.svg"), &planner::plot::replay::render(&scenario, &report, &trace)?)?;
     super::write(&out.join("replay-animated.svg"), &planner::plot::animation::render(&scenario, &trace))?;
+    if scenario.commonroad.is_some() {
+        super::write(
+            &out.join("solution.xml"),
+            &planner::io::solution::write(&scenario, &trace.steps, &cfg.commonroad)?,
+        )?;
+    }
     Ok(report)
 }
 
@@ -94,8 +100,9 @@ fn steps_csv(trace: &Trace) -> String {
 
 fn summary_line(r: &Report) -> String {
     format!(
-        "{}: collision {}, min distance {:.2} m, progress {:.1} m, comfort violations {}, p95 compute {:.1} ms, {:.0}x real time",
+        "{}: goal {}, collision {}, min distance {:.2} m, progress {:.1} m, comfort violations {}, p95 compute {:.1} ms, {:.0}x real time",
         r.scenario,
+        goal_text(r),
         r.collision.as_ref().map_or("none".to_string(), |c| format!("with {} at {:.1} s", c.agent, c.t)),
         r.min_distance.value,
         r.progress,
@@ -108,6 +115,8 @@ fn summary_line(r: &Report) -> String {
 #[derive(Serialize)]
 struct Row {
     scenario: String,
+    /// "yes at T s", "no", or "-" without a goal.
+    goal: String,
     collision: Option<String>,
     min_distance: f64,
     progress: f64,
@@ -115,13 +124,22 @@ struct Row {
     p95_compute_ms: f64,
 }
 
+fn goal_text(r: &Report) -> String {
+    match &r.goal {
+        None => "-".into(),
+        Some(g) => g.t.map_or("no".into(), |t| format!("yes at {t:.1} s")),
+    }
+}
+
 fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::Result<()> {
-    let files = super::list_files(dir, "toml")?;
+    let mut files = super::list_files(dir, "toml")?;
+    files.extend(super::list_files(dir, "xml")?);
+    files.sort();
     if files.is_empty() {
         return Err(InputError::new(
             dir.display().to_string(),
             "",
-            "expected at least one .toml scenario in the folder",
+            "expected at least one scenario (.toml, or CommonRoad .xml) in the folder",
         )
         .into());
     }
@@ -159,6 +177,7 @@ fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::
         match r.expect("every scenario ran") {
             Ok(rep) => rows.push(Row {
                 scenario: rep.scenario.clone(),
+                goal: goal_text(&rep),
                 collision: rep.collision.as_ref().map(|c| format!("{} at {:.1} s", c.agent, c.t)),
                 min_distance: rep.min_distance.value,
                 progress: rep.progress,
@@ -169,13 +188,14 @@ fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::
         }
     }
     let mut table = format!(
-        "{:<28} {:>18} {:>12} {:>10} {:>8} {:>10}\n",
-        "scenario", "collision", "min dist m", "progress m", "comfort", "p95 ms"
+        "{:<28} {:>14} {:>18} {:>12} {:>10} {:>8} {:>10}\n",
+        "scenario", "goal", "collision", "min dist m", "progress m", "comfort", "p95 ms"
     );
     for r in &rows {
         table.push_str(&format!(
-            "{:<28} {:>18} {:>12.2} {:>10.1} {:>8} {:>10.1}\n",
+            "{:<28} {:>14} {:>18} {:>12.2} {:>10.1} {:>8} {:>10.1}\n",
             r.scenario,
+            r.goal,
             r.collision.clone().unwrap_or_else(|| "none".into()),
             r.min_distance,
             r.progress,

@@ -32,7 +32,7 @@ struct RiskFile<'a> {
 
 pub fn run(a: &RiskArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
-    let scenario = planner::io::scenario::load(&a.scenario)?;
+    let scenario = super::load_scenario(&a.scenario, &cfg)?;
     if scenario.map.is_empty() {
         return Err(planner::InputError::new(
             a.scenario.display().to_string(),

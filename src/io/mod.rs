@@ -1,4 +1,6 @@
 //! Reading input files.
 
+pub mod commonroad;
 pub mod scenario;
+pub mod solution;
 pub mod source;

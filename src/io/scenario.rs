@@ -42,127 +42,175 @@
 use std::collections::{BTreeMap, BinaryHeap};
 use std::path::Path;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
+use crate::config::CommonRoadParams;
 use crate::error::InputError;
 use crate::geometry::{heading, v2, Polygon, Polyline, Vec2};
 use crate::io::source::Source;
-use crate::scene::{Agent, AgentClass, AgentState, Ego, EgoState, Goal, Lane, Map, Neighbour, Scenario, Track};
+use crate::scene::{
+    Agent, AgentClass, AgentState, CommonRoadInfo, Ego, EgoState, Goal, GoalShape, Lane, Map, Neighbour, Scenario,
+    Track,
+};
 
-#[derive(Debug, Deserialize)]
+// The document as written: [`load`] validates it into a [`Scenario`]; the CommonRoad importer
+// builds one and `planner import` writes it back as TOML.
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-struct RawScenario {
-    name: String,
-    #[serde(default)]
-    description: String,
+pub(crate) struct RawScenario {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
     #[serde(default = "default_dt")]
-    dt: f64,
-    duration: f64,
+    pub dt: f64,
+    pub duration: f64,
     #[serde(default)]
-    map: RawMap,
-    #[serde(default)]
-    agents: Vec<RawAgent>,
-    ego: RawEgo,
+    pub map: RawMap,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub agents: Vec<RawAgent>,
+    pub ego: RawEgo,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub logged_ego: Option<RawAgent>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub commonroad: Option<CommonRoadInfo>,
 }
 
 fn default_dt() -> f64 {
     0.1
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
-struct RawMap {
-    #[serde(default)]
-    lanes: Vec<RawLane>,
-    #[serde(default)]
-    drivable: Vec<RawPolygon>,
-    #[serde(default)]
-    crosswalks: Vec<RawPolygon>,
+pub(crate) struct RawMap {
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lanes: Vec<RawLane>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub drivable: Vec<RawPolygon>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub crosswalks: Vec<RawPolygon>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
-struct RawLane {
-    id: String,
-    centerline: Option<Vec<[f64; 2]>>,
-    connect: Option<[String; 2]>,
-    width: Option<f64>,
-    left_boundary: Option<Vec<[f64; 2]>>,
-    right_boundary: Option<Vec<[f64; 2]>>,
-    #[serde(default)]
-    successors: Vec<String>,
-    #[serde(default)]
-    predecessors: Vec<String>,
-    left: Option<RawNeighbour>,
-    right: Option<RawNeighbour>,
+pub(crate) struct RawLane {
+    pub id: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centerline: Option<Vec<[f64; 2]>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub connect: Option<[String; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_boundary: Option<Vec<[f64; 2]>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_boundary: Option<Vec<[f64; 2]>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub successors: Vec<String>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub predecessors: Vec<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left: Option<RawNeighbour>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right: Option<RawNeighbour>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-struct RawNeighbour {
-    lane: String,
-    direction: Direction,
+pub(crate) struct RawNeighbour {
+    pub lane: String,
+    pub direction: Direction,
 }
 
-#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[derive(Debug, Deserialize, Serialize, Clone, Copy, PartialEq)]
 #[serde(rename_all = "snake_case")]
-enum Direction {
+pub(crate) enum Direction {
     Same,
     Opposite,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-struct RawPolygon {
-    points: Vec<[f64; 2]>,
+pub(crate) struct RawPolygon {
+    pub points: Vec<[f64; 2]>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-struct RawAgent {
-    id: String,
-    class: AgentClass,
-    length: Option<f64>,
-    width: Option<f64>,
-    track: Vec<RawState>,
+pub(crate) struct RawAgent {
+    pub id: String,
+    pub class: AgentClass,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width: Option<f64>,
+    pub track: Vec<RawState>,
 }
 
-#[derive(Debug, Deserialize, Clone, Copy)]
+#[derive(Debug, Deserialize, Serialize, Clone, Copy, Default)]
 #[serde(deny_unknown_fields)]
-struct RawState {
-    t: f64,
-    x: f64,
-    y: f64,
-    yaw: Option<f64>,
-    v: Option<f64>,
-    vx: Option<f64>,
-    vy: Option<f64>,
-    a: Option<f64>,
+pub(crate) struct RawState {
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vx: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vy: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-struct RawEgo {
-    x: f64,
-    y: f64,
-    yaw: f64,
-    v: f64,
+pub(crate) struct RawEgo {
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+    pub v: f64,
     #[serde(default)]
-    steer: f64,
-    length: f64,
-    width: f64,
-    wheelbase: f64,
-    desired_speed: f64,
-    route: Option<Vec<String>>,
-    goal: Option<RawGoal>,
+    pub steer: f64,
+    pub length: f64,
+    pub width: f64,
+    pub wheelbase: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rear_axle_offset: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steer: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steer_rate: Option<f64>,
+    pub desired_speed: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub route: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<RawGoal>,
 }
 
-#[derive(Debug, Deserialize, Clone, Copy)]
+/// A goal: a circle (`x`, `y`, `radius`), polygons, or lanes (any one of them suffices), with
+/// optional `time`, `speed` and `yaw` windows `[min, max]`.
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
-struct RawGoal {
-    x: f64,
-    y: f64,
-    radius: f64,
+pub(crate) struct RawGoal {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub polygons: Vec<Vec<[f64; 2]>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lanes: Vec<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw: Option<[f64; 2]>,
 }
 
 /// Default footprint (length, width) per class [m], used when an agent gives none.
@@ -177,10 +225,39 @@ pub fn default_size(class: AgentClass) -> (f64, f64) {
     }
 }
 
-/// Reads and validates a scenario file.
+/// Reads and validates a scenario file: TOML, or CommonRoad XML when the name ends in `.xml`
+/// (imported with the default `[commonroad]` parameters).
 pub fn load(path: &Path) -> Result<Scenario, InputError> {
+    load_with(path, &CommonRoadParams::default()).map(|(s, _)| s)
+}
+
+/// Reads and validates a scenario file, CommonRoad files imported with `params`; also returns the
+/// importer's notes for the user (empty for TOML).
+pub fn load_with(path: &Path, params: &CommonRoadParams) -> Result<(Scenario, Vec<String>), InputError> {
+    if crate::io::commonroad::is_commonroad(path) {
+        let import = crate::io::commonroad::load(path, params)?;
+        let scenario = build(import.raw, &Source::detached(&path.display().to_string()))?;
+        return Ok((scenario, import.notes));
+    }
     let (raw, src): (RawScenario, Source) = Source::load(path)?;
-    build(raw, &src)
+    Ok((build(raw, &src)?, vec![]))
+}
+
+/// A CommonRoad file as scenario TOML text, with the importer's notes as a header comment.
+pub fn commonroad_to_toml(path: &Path, params: &CommonRoadParams) -> Result<(String, Vec<String>), InputError> {
+    let import = crate::io::commonroad::load(path, params)?;
+    // Validate before writing: what is written must load.
+    build(import.raw.clone(), &Source::detached(&path.display().to_string()))?;
+    let mut text = format!("# Imported from {} by `planner import commonroad`.\n", path.display());
+    for n in &import.notes {
+        text.push_str(&format!("# note: {n}\n"));
+    }
+    text.push('\n');
+    text.push_str(
+        &toml::to_string(&import.raw)
+            .map_err(|e| InputError::new(path.display().to_string(), "", format!("cannot write TOML: {e}")))?,
+    );
+    Ok((text, import.notes))
 }
 
 /// Parses and validates scenario text (`file` names it in errors).
@@ -205,7 +282,7 @@ fn positive(src: &Source, path: &str, v: f64) -> Result<f64, InputError> {
     }
 }
 
-fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputError> {
+pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputError> {
     positive(src, "dt", raw.dt)?;
     positive(src, "duration", raw.duration)?;
     if raw.duration < raw.dt {
@@ -222,7 +299,21 @@ fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputError> {
         agents.push(build_agent(a, &path, src)?);
     }
     let ego = build_ego(&raw.ego, &map, src)?;
-    Ok(Scenario { name: raw.name, description: raw.description, dt: raw.dt, duration: raw.duration, map, agents, ego })
+    let logged_ego = match &raw.logged_ego {
+        Some(a) => Some(build_agent(a, "logged_ego", src)?),
+        None => None,
+    };
+    Ok(Scenario {
+        name: raw.name,
+        description: raw.description,
+        dt: raw.dt,
+        duration: raw.duration,
+        map,
+        agents,
+        ego,
+        logged_ego,
+        commonroad: raw.commonroad,
+    })
 }
 
 fn build_agent(a: &RawAgent, path: &str, src: &Source) -> Result<Agent, InputError> {
@@ -329,7 +420,7 @@ pub fn lane_polygon(centerline: &Polyline, width: f64) -> Polygon {
     Polygon::new(pts)
 }
 
-fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
+pub(crate) fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
     let mut index = BTreeMap::new();
     for (i, l) in raw.lanes.iter().enumerate() {
         if let Some(j) = index.insert(l.id.as_str(), i) {
@@ -501,6 +592,54 @@ fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
     })
 }
 
+fn window(src: &Source, path: &str, w: Option<[f64; 2]>) -> Result<Option<[f64; 2]>, InputError> {
+    match w {
+        Some([a, b]) if a > b => Err(src.error(path, format!("expected [min, max] with min <= max, found [{a}, {b}]"))),
+        _ => Ok(w),
+    }
+}
+
+pub(crate) fn build_goal(g: &RawGoal, map: &Map, src: &Source) -> Result<Goal, InputError> {
+    let mut shapes = Vec::new();
+    match (g.x, g.y, g.radius) {
+        (Some(x), Some(y), Some(r)) => {
+            shapes.push(GoalShape::Circle { center: v2(x, y), radius: positive(src, "ego.goal.radius", r)? })
+        }
+        (None, None, None) => {}
+        _ => return Err(src.error("ego.goal", "expected x, y and radius together for a circular goal")),
+    }
+    for (k, pts) in g.polygons.iter().enumerate() {
+        let poly = Polygon::new(points(pts));
+        if pts.len() < 3 || poly.area() < 1e-9 {
+            return Err(src.error(
+                &format!("ego.goal.polygons[{k}]"),
+                "expected a polygon of at least 3 points enclosing an area",
+            ));
+        }
+        shapes.push(GoalShape::Polygon(poly));
+    }
+    let mut lanes = Vec::new();
+    for (k, id) in g.lanes.iter().enumerate() {
+        let i = map
+            .lane_index(id)
+            .ok_or_else(|| src.error(&format!("ego.goal.lanes[{k}]"), format!("unknown lane id `{id}`")))?;
+        lanes.push(i);
+        shapes.push(GoalShape::Polygon(map.lanes[i].polygon.clone()));
+    }
+    if shapes.is_empty() && g.time.is_none() && g.speed.is_none() && g.yaw.is_none() {
+        return Err(
+            src.error("ego.goal", "expected a place (x/y/radius, polygons or lanes) or a time, speed or yaw window")
+        );
+    }
+    Ok(Goal {
+        shapes,
+        lanes,
+        time: window(src, "ego.goal.time", g.time)?,
+        speed: window(src, "ego.goal.speed", g.speed)?,
+        yaw: window(src, "ego.goal.yaw", g.yaw)?,
+    })
+}
+
 fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
     for (name, v) in [("ego.length", e.length), ("ego.width", e.width), ("ego.wheelbase", e.wheelbase)] {
         positive(src, name, v)?;
@@ -512,29 +651,42 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         return Err(src.error("ego.v", format!("expected a speed >= 0, found {}", e.v)));
     }
     positive(src, "ego.desired_speed", e.desired_speed)?;
-    let state = EgoState { x: e.x, y: e.y, yaw: e.yaw, v: e.v, steer: e.steer };
-    let goal = match e.goal {
-        Some(g) => Some(Goal { pos: v2(g.x, g.y), radius: positive(src, "ego.goal.radius", g.radius)? }),
-        None => None,
+    let rear_offset = match e.rear_axle_offset {
+        Some(b) if !(0.0..=e.length / 2.0).contains(&b) => {
+            return Err(src.error(
+                "ego.rear_axle_offset",
+                format!("expected a distance from the centre to the rear axle in [0, length/2], found {b}"),
+            ))
+        }
+        Some(b) => b,
+        None => e.wheelbase / 2.0,
     };
+    let max_steer = e.max_steer.map(|v| positive(src, "ego.max_steer", v)).transpose()?;
+    let max_steer_rate = e.max_steer_rate.map(|v| positive(src, "ego.max_steer_rate", v)).transpose()?;
+    let state = EgoState { x: e.x, y: e.y, yaw: e.yaw, v: e.v, steer: e.steer };
+    let goal = e.goal.as_ref().map(|g| build_goal(g, map, src)).transpose()?;
     let pos = state.pos();
+    let ego = |route: Vec<usize>, reference: Polyline, goal: Option<Goal>| Ego {
+        state,
+        length: e.length,
+        width: e.width,
+        wheelbase: e.wheelbase,
+        rear_offset,
+        max_steer,
+        max_steer_rate,
+        desired_speed: e.desired_speed,
+        route,
+        reference,
+        goal,
+    };
     if map.lanes.is_empty() {
         if e.route.as_ref().is_some_and(|r| !r.is_empty()) {
             return Err(src.error("ego.route", "a route needs map lanes"));
         }
-        let end = goal.map(|g| g.pos).unwrap_or(pos + heading(e.yaw) * 500.0);
+        let end = goal.as_ref().map(|g| g.center()).unwrap_or(pos + heading(e.yaw) * 500.0);
         let reference =
             Polyline::new([pos, end]).ok_or_else(|| src.error("ego.goal", "the goal is at the ego's position"))?;
-        return Ok(Ego {
-            state,
-            length: e.length,
-            width: e.width,
-            wheelbase: e.wheelbase,
-            desired_speed: e.desired_speed,
-            route: vec![],
-            reference,
-            goal,
-        });
+        return Ok(ego(vec![], reference, goal));
     }
     let route = if let Some(ids) = &e.route {
         if ids.is_empty() {
@@ -563,29 +715,32 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         let start = map
             .match_lane(pos, e.yaw)
             .ok_or_else(|| src.error("ego", "the ego is on no lane aligned with its heading; give ego.route"))?;
-        match goal {
-            Some(g) => shortest_route(map, start, g.pos).ok_or_else(|| {
+        match &goal {
+            Some(g) => route_to_goal(map, start, g).ok_or_else(|| {
                 src.error("ego.goal", "the goal is not reachable from the ego's lane along the lane graph")
             })?,
             None => map.straightest_route(start, 300.0),
         }
     };
     let reference = route_reference(map, &route, pos);
-    Ok(Ego {
-        state,
-        length: e.length,
-        width: e.width,
-        wheelbase: e.wheelbase,
-        desired_speed: e.desired_speed,
-        route,
-        reference,
-        goal,
-    })
+    Ok(ego(route, reference, goal))
+}
+
+/// The lanes a goal lies on: its own goal lanes, or the lanes containing a shape's centre.
+pub fn goal_lanes(map: &Map, goal: &Goal) -> Vec<usize> {
+    if !goal.lanes.is_empty() {
+        return goal.lanes.clone();
+    }
+    (0..map.lanes.len()).filter(|&i| goal.shapes.iter().any(|s| map.lanes[i].polygon.contains(s.center()))).collect()
+}
+
+/// The shortest lane route from `start` to any lane of the goal.
+pub fn route_to_goal(map: &Map, start: usize, goal: &Goal) -> Option<Vec<usize>> {
+    shortest_route(map, start, &goal_lanes(map, goal))
 }
 
 /// Dijkstra over successors (cost: lane length) and same-direction lane changes (cost 20 m).
-fn shortest_route(map: &Map, start: usize, goal: Vec2) -> Option<Vec<usize>> {
-    let goal_lanes: Vec<usize> = (0..map.lanes.len()).filter(|&i| map.lanes[i].polygon.contains(goal)).collect();
+fn shortest_route(map: &Map, start: usize, goal_lanes: &[usize]) -> Option<Vec<usize>> {
     if goal_lanes.is_empty() {
         return None;
     }
@@ -635,24 +790,36 @@ fn shortest_route(map: &Map, start: usize, goal: Vec2) -> Option<Vec<usize>> {
 }
 
 /// The reference path along a route, from the ego's projection on the first lane. A lane change
-/// between neighbours blends over the second half of the first lane's remaining length.
+/// between neighbours starts [`LANE_CHANGE_START`] metres on (at most a quarter of what is left
+/// of the lane) and blends into the neighbour over [`LANE_CHANGE_LENGTH`] metres (at most what
+/// the neighbour has left).
 pub fn route_reference(map: &Map, route: &[usize], ego: Vec2) -> Polyline {
     let mut pts: Vec<Vec2> = Vec::new();
     let mut from_s = map.lanes[route[0]].centerline.project(ego).s.max(0.0);
     for (k, &i) in route.iter().enumerate() {
         let c = &map.lanes[i].centerline;
         let next_is_neighbour = route.get(k + 1).is_some_and(|&j| !map.lanes[i].successors.contains(&j));
-        let to_s = if next_is_neighbour { (from_s + c.length()) / 2.0 } else { c.length() };
+        let to_s = if next_is_neighbour {
+            (from_s + LANE_CHANGE_START.min((c.length() - from_s).max(0.0) / 4.0)).min(c.length())
+        } else {
+            c.length()
+        };
         pts.push(c.point_at(from_s));
         pts.extend(c.points().iter().zip(c.stations()).filter(|(_, &s)| s > from_s && s < to_s).map(|(p, _)| *p));
         pts.push(c.point_at(to_s));
         from_s = match route.get(k + 1) {
             Some(&j) if next_is_neighbour => {
                 let nc = &map.lanes[j].centerline;
-                (nc.project(c.point_at(to_s)).s + 15.0).min(nc.length())
+                let s0 = nc.project(c.point_at(to_s)).s;
+                (s0 + LANE_CHANGE_LENGTH.min((nc.length() - s0 - 1.0).max(0.0))).min(nc.length())
             }
             _ => 0.0,
         };
     }
     Polyline::new(pts).unwrap_or_else(|| map.lanes[route[0]].centerline.clone())
 }
+
+/// Where a lane change on the route starts, ahead of where the route enters the lane [m].
+pub const LANE_CHANGE_START: f64 = 10.0;
+/// How long a lane change on the route takes [m] (3 s at 13 m/s).
+pub const LANE_CHANGE_LENGTH: f64 = 40.0;

@@ -45,6 +45,12 @@ impl Source {
         Self::parse(&file, &text)
     }
 
+    /// A source without text positions, for documents built from another format (CommonRoad
+    /// XML): errors name the file and the field path only.
+    pub fn detached(file: &str) -> Source {
+        Source { file: file.to_string(), line_starts: vec![0], spans: BTreeMap::new() }
+    }
+
     /// The file name this source was read from.
     pub fn file(&self) -> &str {
         &self.file

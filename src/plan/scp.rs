@@ -243,7 +243,8 @@ impl Problem<'_> {
         let v = self.vehicle;
         [
             (x[V] - v.max_speed).max(v.min_speed - x[V]).max(0.0),
-            (x[STEER].abs() - v.max_steer).max(0.0),
+            (x[STEER].abs() - v.max_steer.min(lateral_steer_limit(v.max_lat_accel, self.model.wheelbase, x[V])))
+                .max(0.0),
             (d.e - d.e_hi).max(d.e_lo - d.e).max(0.0),
             (d.risk.agents.value - self.params.risk_budget).max(0.0),
             d.intrusion,
@@ -477,8 +478,11 @@ impl Problem<'_> {
             let (x, d) = (&t.xs[k], &t.steps[k]);
             le(qp, &[(xo(k) + V, 1.0), (so(k, 0), -1.0)], veh.max_speed);
             le(qp, &[(xo(k) + V, -1.0), (so(k, 0), -1.0)], -veh.min_speed);
-            le(qp, &[(xo(k) + STEER, 1.0), (so(k, 1), -1.0)], veh.max_steer);
-            le(qp, &[(xo(k) + STEER, -1.0), (so(k, 1), -1.0)], veh.max_steer);
+            // Steering within its bound and within the lateral-acceleration limit at this step's
+            // speed (v^2 tan(steer) / L <= a_lat, at the iterate's speed).
+            let steer_max = veh.max_steer.min(lateral_steer_limit(veh.max_lat_accel, self.model.wheelbase, x[V]));
+            le(qp, &[(xo(k) + STEER, 1.0), (so(k, 1), -1.0)], steer_max);
+            le(qp, &[(xo(k) + STEER, -1.0), (so(k, 1), -1.0)], steer_max);
             // e(xi) ~ e + g'(xi - xi_bar) within [e_lo, e_hi].
             let xi = Vector3::new(x[0], x[1], x[YAW]);
             let base = d.e - d.e_grad.dot(&xi);
@@ -660,4 +664,9 @@ pub fn plan(problem: &Problem<'_>, warm: Option<&[Input]>, solver: &mut QpSolver
 pub fn rear_axle_state(x: f64, y: f64, yaw: f64, v: f64, steer: f64, center_offset: f64) -> State {
     let c = Vec2::new(x, y) - heading(yaw) * center_offset;
     State::new(c.x, c.y, yaw, v, steer)
+}
+
+/// The steering angle at which the lateral acceleration `v^2 tan(steer) / L` reaches `a_lat`.
+pub fn lateral_steer_limit(a_lat: f64, wheelbase: f64, v: f64) -> f64 {
+    (a_lat * wheelbase / (v * v).max(1e-6)).atan()
 }

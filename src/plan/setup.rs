@@ -1,7 +1,7 @@
 //! Everything one plan needs, built from a scenario at time 0: predictions, the field, the route
 //! profile and the footprint; shared by the command line, the tests and the benches.
 
-use crate::config::Config;
+use crate::config::{Config, VehicleParams};
 use crate::field::Field;
 use crate::predict::{predict_all, Prediction};
 use crate::scene::Scenario;
@@ -23,6 +23,8 @@ pub struct Setup {
     pub footprint: Footprint,
     pub obstacles: Obstacles,
     pub agent_positions: Vec<crate::geometry::Vec2>,
+    /// The config's vehicle limits tightened by the ego's own.
+    pub vehicle: VehicleParams,
 }
 
 impl Setup {
@@ -33,17 +35,13 @@ impl Setup {
         field.prepare_point_queries();
         let route = RouteProfile::new(&scenario.map, &ego.reference, cfg.vehicle.comfort_lat_accel);
         let p = &cfg.plan;
-        let footprint = Footprint::new(
-            ego.length,
-            ego.width,
-            ego.wheelbase / 2.0,
-            p.footprint_samples_long,
-            p.footprint_samples_lat,
-        );
+        let footprint =
+            Footprint::new(ego.length, ego.width, ego.rear_offset, p.footprint_samples_long, p.footprint_samples_lat);
         let obstacles =
             Obstacles::from_predictions(&scenario.agents, &predictions, p.steps, p.dt, p.collision_min_probability);
         let agent_positions = positions(&scenario.agents, &predictions);
-        Setup { scenario, cfg, predictions, field, route, footprint, obstacles, agent_positions }
+        let vehicle = vehicle_limits(&cfg.vehicle, ego);
+        Setup { scenario, cfg, predictions, field, route, footprint, obstacles, agent_positions, vehicle }
     }
 
     pub fn problem(&self) -> Problem<'_> {
@@ -65,7 +63,7 @@ impl Setup {
             field: &self.field,
             obstacles: &self.obstacles,
             agent_positions: &self.agent_positions,
-            vehicle: &self.cfg.vehicle,
+            vehicle: &self.vehicle,
             params: &self.cfg.plan,
         }
     }
@@ -78,4 +76,13 @@ pub fn positions(agents: &[crate::scene::Agent], predictions: &[Prediction]) -> 
         out[p.agent] = p.state.pos;
     }
     out
+}
+
+/// The config's vehicle limits, tightened by the ego vehicle's own steering limits.
+pub fn vehicle_limits(cfg: &VehicleParams, ego: &crate::scene::Ego) -> VehicleParams {
+    VehicleParams {
+        max_steer: ego.max_steer.map_or(cfg.max_steer, |m| m.min(cfg.max_steer)),
+        max_steer_rate: ego.max_steer_rate.map_or(cfg.max_steer_rate, |m| m.min(cfg.max_steer_rate)),
+        ..cfg.clone()
+    }
 }

@@ -80,6 +80,8 @@ pub struct Report {
     pub progress: f64,
     /// Progress over the logged ego's, when the scenario has a logged ego.
     pub progress_ratio: Option<f64>,
+    /// Whether and when the goal region was reached (None: the scenario has no goal).
+    pub goal: Option<GoalResult>,
     pub comfort: Comfort,
     /// Integrated footprint risk of the whole field and of the agents' part [risk s].
     pub integrated_risk: f64,
@@ -89,6 +91,14 @@ pub struct Report {
     pub scp_iterations_max: usize,
     pub fallbacks: usize,
     pub wall_clock: WallClock,
+}
+
+/// The goal outcome of a replay.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GoalResult {
+    pub reached: bool,
+    /// Time of arrival [s].
+    pub t: Option<f64>,
 }
 
 /// The ego's box at a rear-axle state.
@@ -191,7 +201,12 @@ pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
         min_ttc,
         offroad_time: offroad_steps as f64 * dt,
         progress: rp(last) - rp(first),
-        progress_ratio: None,
+        progress_ratio: progress_ratio(scenario, trace),
+        goal: scenario
+            .ego
+            .goal
+            .as_ref()
+            .map(|_| GoalResult { reached: trace.goal_reached.is_some(), t: trace.goal_reached }),
         comfort: Comfort {
             longitudinal_accel: signal(&lon, |a| (LON_ACCEL.0..=LON_ACCEL.1).contains(&a)),
             lateral_accel: signal(&lat, |a| a.abs() <= LAT_ACCEL),
@@ -211,4 +226,16 @@ pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
             realtime_factor: sim_time / (total_ms / 1e3).max(1e-9),
         },
     }
+}
+
+/// The ego's progress along its reference over the logged ego's in the same time (None without a
+/// logged ego, or when the logged ego hardly moved).
+fn progress_ratio(scenario: &Scenario, trace: &Trace) -> Option<f64> {
+    let logged = scenario.logged_ego.as_ref()?;
+    let (first, last) = (trace.steps.first()?, trace.steps.last()?);
+    let reference = &scenario.ego.reference;
+    let s_of = |t: f64| logged.track.state_at(t.min(logged.track.end())).map(|s| reference.project(s.pos).s);
+    let expert = s_of(last.t)? - s_of(first.t)?;
+    let ours = reference.project(Vec2::new(last.x, last.y)).s - reference.project(Vec2::new(first.x, first.y)).s;
+    (expert > 0.5).then_some(ours / expert)
 }

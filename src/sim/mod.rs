@@ -79,6 +79,8 @@ pub struct Trace {
     /// Footprint centres of the plan in force at each step.
     pub plans: Vec<Vec<Vec2>>,
     pub footprint: Footprint,
+    /// When the ego first satisfied its goal region [s].
+    pub goal_reached: Option<f64>,
 }
 
 /// Runs the closed loop.
@@ -105,7 +107,8 @@ pub fn replay(
     let n_steps = (scenario.duration / dt).round() as usize;
     let model = Bicycle { wheelbase: ego.wheelbase };
     let footprint =
-        Footprint::new(ego.length, ego.width, ego.wheelbase / 2.0, p.footprint_samples_long, p.footprint_samples_lat);
+        Footprint::new(ego.length, ego.width, ego.rear_offset, p.footprint_samples_long, p.footprint_samples_lat);
+    let vehicle = crate::plan::setup::vehicle_limits(&cfg.vehicle, ego);
     let route = RouteProfile::new(&scenario.map, &ego.reference, cfg.vehicle.comfort_lat_accel);
     let mut solver = QpSolver::new(p.qp_max_iterations);
     let mut traffic = opts.reactive.then(|| idm::Traffic::new(&scenario.map, &scenario.agents));
@@ -120,6 +123,7 @@ pub fn replay(
         agents: Vec::new(),
         plans: Vec::new(),
         footprint: footprint.clone(),
+        goal_reached: None,
     };
     for step in 0..=n_steps {
         let t = step as f64 * dt;
@@ -127,7 +131,13 @@ pub fn replay(
             Some(tr) => tr.states(&scenario.agents, t),
             None => scenario.agents.iter().map(|a| a.track.state_at(t)).collect(),
         };
-        let last = step == n_steps;
+        let c = footprint.center(x[0], x[1], x[2]);
+        let at_goal = ego.goal.as_ref().is_some_and(|g| g.reached(t, c, x[2], x[3]));
+        if at_goal && trace.goal_reached.is_none() {
+            trace.goal_reached = Some(t);
+        }
+        // The run ends at the goal or at the end of the scenario.
+        let last = step == n_steps || at_goal;
         let mut log = StepLog {
             t,
             x: 0.0,
@@ -145,7 +155,6 @@ pub fn replay(
             scp_iterations: 0,
             compute_ms: 0.0,
         };
-        let c = footprint.center(x[0], x[1], x[2]);
         (log.x, log.y) = (c.x, c.y);
         if !last && (current.is_none() || since >= opts.replan_every) {
             let known;
@@ -172,7 +181,7 @@ pub fn replay(
                 field: &field,
                 obstacles: &obstacles,
                 agent_positions: &agent_positions,
-                vehicle: &cfg.vehicle,
+                vehicle: &vehicle,
                 params: p,
             };
             let warm = current.as_ref().map(|(pl, _)| shifted(pl, since));
@@ -197,6 +206,7 @@ pub fn replay(
         trace.agents.push(states.clone());
         if !last {
             let u = pl.inputs.get(since).map_or(Input::zeros(), |u| Input::new(u[0], u[1]));
+            let u = applicable(&u, &x, &vehicle, dt);
             (log.accel, log.steer_rate) = (u[0], u[1]);
             if let Some(tr) = &mut traffic {
                 let mut others: Vec<(Vec2, f64, f64, f64)> = states
@@ -210,15 +220,26 @@ pub fn replay(
                 tr.advance(&scenario.agents, &others, dt);
             }
             x = model.step(&x, &u, dt);
-            // No reversing: the bicycle model keeps v >= min_speed only softly.
-            x[3] = x[3].max(0.0);
             u_prev = u;
             since += 1;
         }
         trace.steps.push(log);
+        if last {
+            break;
+        }
     }
     let report = metrics::report(scenario, &trace, started.elapsed().as_secs_f64() * 1e3);
     Ok((report, trace))
+}
+
+/// The input the vehicle can apply: acceleration and steering rate within their limits, no
+/// reversing (the speed stops at 0 within the step) and the steering angle kept within its bound.
+/// The driven trajectory is then exactly the model's, which a solution checker re-simulates.
+fn applicable(u: &Input, x: &State, v: &crate::config::VehicleParams, dt: f64) -> Input {
+    let accel = u[0].clamp(v.min_accel, v.max_accel).max(-x[3] / dt);
+    let rate = u[1].clamp((-v.max_steer - x[4]) / dt, (v.max_steer - x[4]) / dt);
+    let rate = rate.clamp(-v.max_steer_rate, v.max_steer_rate);
+    Input::new(accel, rate)
 }
 
 /// A plan's inputs shifted by `k` steps (the last repeated): the warm start after `k` applied inputs.
