@@ -319,6 +319,29 @@ pub struct Ego {
     /// Reference path along the route (or straight ahead without a map).
     pub reference: Polyline,
     pub goal: Option<Goal>,
+    /// Where along `reference` the goal is [m] (see [`crate::io::scenario::goal_station`]).
+    pub goal_station: Option<f64>,
+}
+
+impl Ego {
+    /// The speed to drive at time `t` from station `s` along the reference: for a goal with a
+    /// place and a time window, the speed that arrives at the goal in the middle of the window
+    /// (at least [`Ego::MIN_GOAL_SPEED`]); otherwise, or once at the goal, the desired speed.
+    pub fn speed_target(&self, t: f64, s: f64) -> f64 {
+        let (Some(station), Some([t0, t1])) = (self.goal_station, self.goal.as_ref().and_then(|g| g.time)) else {
+            return self.desired_speed;
+        };
+        let remaining = station - s;
+        if remaining <= 0.0 {
+            return self.desired_speed;
+        }
+        // Late (or nearly): as fast as the planner allows.
+        let left = ((t0 + t1) / 2.0 - t).max(0.5);
+        (remaining / left).max(Self::MIN_GOAL_SPEED)
+    }
+
+    /// Lowest speed target towards a goal [m/s].
+    pub const MIN_GOAL_SPEED: f64 = 0.5;
 }
 
 /// A complete, validated scenario.

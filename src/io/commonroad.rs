@@ -593,9 +593,9 @@ impl<'a, 'input> Xml<'a, 'input> {
     }
 
     /// Route to the goal on the lane graph and the desired speed (see README, "CommonRoad"):
-    /// with a timed goal place, the speed that arrives at the goal in the middle of its time
+    /// with a timed goal place ahead, the speed that arrives at the goal in the middle of its time
     /// window; otherwise the start lane's speed limit, otherwise the initial speed; capped by the
-    /// start lane's speed limit.
+    /// start lane's speed limit and brought into the goal's speed window.
     fn plan_route(&self, raw: &mut RawScenario, root: Node, notes: &mut Vec<String>) -> Res<()> {
         let src = Source::detached(self.file);
         let map = build_map(&raw.map, &src)?;
@@ -622,19 +622,11 @@ impl<'a, 'input> Xml<'a, 'input> {
         let reference = route_reference(&map, &route, pos);
         let limit = self.speed_limit(root, &map.lanes[start].id);
         let arrival = goal.as_ref().and_then(|g| {
+            let station = crate::io::scenario::goal_station(&map, &route, &reference, g)?;
             let [t0, t1] = g.time?;
-            let target = if !g.lanes.is_empty() {
-                // The middle of the first goal lane on the route.
-                let i = route.iter().find(|i| g.lanes.contains(i))?;
-                let c = &map.lanes[*i].centerline;
-                c.point_at(c.length() / 2.0)
-            } else if !g.shapes.is_empty() {
-                g.center()
-            } else {
-                return None;
-            };
             let t = (t0 + t1) / 2.0;
-            (t > 0.0).then(|| reference.project(target).s / t)
+            // A goal already reached in place sets no arrival speed.
+            (t > 0.0 && station > 1.0).then(|| station / t)
         });
         let (speed, why) = match (arrival, limit) {
             (Some(v), Some(l)) => {
@@ -643,6 +635,11 @@ impl<'a, 'input> Xml<'a, 'input> {
             (Some(v), None) => (v, "arrival at the goal in the middle of its time window"),
             (None, Some(l)) => (l, "the start lane's speed limit"),
             (None, None) => (e.v, "the initial speed"),
+        };
+        // Within the goal's speed window, when it has one.
+        let (speed, why) = match goal.as_ref().and_then(|g| g.speed) {
+            Some([lo, hi]) if speed < lo || speed > hi => (speed.clamp(lo, hi), "the goal's speed window"),
+            _ => (speed, why),
         };
         raw.ego.desired_speed = speed.max(MIN_DESIRED_SPEED);
         raw.ego.route = Some(route.iter().map(|&i| map.lanes[i].id.clone()).collect());

@@ -678,6 +678,7 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         route,
         reference,
         goal,
+        goal_station: None,
     };
     if map.lanes.is_empty() {
         if e.route.as_ref().is_some_and(|r| !r.is_empty()) {
@@ -723,7 +724,26 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         }
     };
     let reference = route_reference(map, &route, pos);
-    Ok(ego(route, reference, goal))
+    let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, g));
+    let mut e = ego(route, reference, goal);
+    e.goal_station = station;
+    Ok(e)
+}
+
+/// Where along the reference the goal is [m]: the projection of the goal's shapes' centre, or,
+/// for a lane goal, of a point 5 m into the first goal lane on the route. None for a goal without
+/// a place or off the route.
+pub fn goal_station(map: &Map, route: &[usize], reference: &Polyline, goal: &Goal) -> Option<f64> {
+    let target = if !goal.lanes.is_empty() {
+        let i = route.iter().find(|i| goal.lanes.contains(i))?;
+        let c = &map.lanes[*i].centerline;
+        c.point_at(5.0_f64.min(c.length() / 2.0))
+    } else if !goal.shapes.is_empty() {
+        goal.center()
+    } else {
+        return None;
+    };
+    Some(reference.project(target).s)
 }
 
 /// The lanes a goal lies on: its own goal lanes, or the lanes containing a shape's centre.

@@ -177,7 +177,7 @@ pub fn replay(
                 model,
                 footprint: &footprint,
                 route: &route,
-                desired_speed: ego.desired_speed,
+                desired_speed: ego.speed_target(t, ego.reference.project(c).s),
                 field: &field,
                 obstacles: &obstacles,
                 agent_positions: &agent_positions,

@@ -2,6 +2,7 @@
 //! naming the file, line, column and field.
 
 use planner::config::{Config, DEFAULT_TOML};
+use planner::geometry::v2;
 use planner::io::scenario;
 
 use crate::common::{files, path_str};
@@ -169,4 +170,36 @@ fn bad_config_values_are_rejected() {
     let c = Config::parse("c.toml", "[field.ablation]\nno_rpf = true\n").unwrap();
     assert!(c.field.ablation.no_rpf);
     assert_eq!(c.field.maf, Config::default().field.maf);
+}
+
+#[test]
+fn goal_regions_take_polygons_lanes_and_windows() {
+    let text = GOOD.replacen(
+        "desired_speed = 10.0",
+        "desired_speed = 10.0\ngoal = { lanes = [\"a\"], polygons = [[[90.0, -1.0], [95.0, -1.0], [95.0, 1.0]]], \
+         time = [4.0, 5.0], speed = [0.0, 6.0], yaw = [-0.2, 0.2] }",
+        1,
+    );
+    let s = scenario::parse("goal.toml", &text).unwrap_or_else(|e| panic!("{e}"));
+    let g = s.ego.goal.as_ref().unwrap();
+    assert_eq!((g.shapes.len(), g.lanes.clone()), (2, vec![0]));
+    assert!(g.reached(4.5, v2(50.0, 0.0), 0.1, 5.0));
+    assert!(g.reached(4.5, v2(50.0, 0.0), 0.1 + std::f64::consts::TAU, 5.0), "heading modulo 2 pi");
+    assert!(!g.reached(3.9, v2(50.0, 0.0), 0.1, 5.0), "too early");
+    assert!(!g.reached(4.5, v2(50.0, 0.0), 0.3, 5.0), "heading outside");
+    assert!(!g.reached(4.5, v2(50.0, 0.0), 0.1, 7.0), "too fast");
+    assert!(!g.reached(4.5, v2(50.0, 5.0), 0.1, 5.0), "off the goal lane");
+    // The goal lane is also where the route goes, and the speed target arrives in the window.
+    let station = s.ego.goal_station.unwrap();
+    assert!((s.ego.speed_target(0.0, 0.0) - station / 4.5).abs() < 1e-9);
+    let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { lanes = [\"a\"], time = [5.0, 4.0] }");
+    assert!(m.contains("ego.goal.time") && m.contains("min <= max"), "{m}");
+    let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { x = 1.0, radius = 2.0 }");
+    assert!(m.contains("ego.goal") && m.contains("x, y and radius together"), "{m}");
+}
+
+#[test]
+fn rear_axle_offset_is_checked() {
+    let m = error_of("wheelbase = 2.7", "wheelbase = 2.7\nrear_axle_offset = 3.0");
+    assert!(m.contains("ego.rear_axle_offset") && m.contains("[0, length/2]"), "{m}");
 }

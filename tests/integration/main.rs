@@ -2,6 +2,7 @@
 
 mod cli;
 mod common;
+mod commonroad;
 mod fields;
 mod inputs;
 mod plan;

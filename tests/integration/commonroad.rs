@@ -1,0 +1,307 @@
+//! CommonRoad import, closed loop on the shipped NGSIM scenarios, and solution export checked by
+//! the CommonRoad reference tools.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use planner::config::{CommonRoadParams, Config};
+use planner::io::scenario;
+use planner::scene::AgentClass;
+use planner::sim::{replay, ReplayOptions};
+
+use crate::common::path_str;
+
+/// The shipped CommonRoad scenarios, sorted.
+fn shipped() -> Vec<PathBuf> {
+    let dir = crate::common::root().join("../shared/data/commonroad");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "xml"))
+        .collect();
+    v.sort();
+    assert_eq!(v.len(), 8, "expected the eight shipped scenarios");
+    v
+}
+
+fn shipped_one(name: &str) -> PathBuf {
+    shipped().into_iter().find(|p| p.file_stem().unwrap() == name).unwrap()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("commonroad-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Counts elements `<tag` (followed by a space or `>`) in XML text.
+fn count(text: &str, tag: &str) -> usize {
+    text.matches(&format!("<{tag} ")).count() + text.matches(&format!("<{tag}>")).count()
+}
+
+#[test]
+fn all_shipped_scenarios_import_in_both_layouts() {
+    let mut versions = std::collections::BTreeSet::new();
+    for f in shipped() {
+        let text = std::fs::read_to_string(&f).unwrap();
+        let s = scenario::load(&f).unwrap_or_else(|e| panic!("{e}"));
+        let info = s.commonroad.as_ref().expect("CommonRoad identity");
+        versions.insert(info.version.clone());
+        assert_eq!(info.benchmark_id, f.file_stem().unwrap().to_string_lossy());
+        // Every lanelet a lane (lanelet refs inside goals and intersections are not lanelets).
+        let lanelets = text.matches("<lanelet id=").count();
+        assert_eq!(s.map.lanes.len(), lanelets, "{}", f.display());
+        let obstacles = count(&text, "obstacle") + count(&text, "dynamicObstacle") + count(&text, "staticObstacle");
+        assert_eq!(s.agents.len() + s.logged_ego.is_some() as usize, obstacles, "{}", f.display());
+        assert!(s.agents.iter().all(|a| a.class == AgentClass::Car), "the NGSIM scenarios carry cars only");
+        // The ego is the configured vehicle type 2 (BMW 320i) with its rear axle b behind the centre.
+        let e = &s.ego;
+        assert_eq!((e.length, e.width), (4.508, 1.61));
+        assert!((e.rear_offset - 1.4227170936).abs() < 1e-12 && (e.wheelbase - 2.5789128).abs() < 1e-9);
+        assert_eq!(e.max_steer_rate, Some(0.4));
+        let goal = e.goal.as_ref().expect("every shipped problem has a goal");
+        assert!(goal.time.is_some() && !goal.shapes.is_empty());
+        assert!(!e.route.is_empty() && e.desired_speed > 0.0);
+        // The route reaches a lane the goal lies on.
+        let lanes = scenario::goal_lanes(&s.map, goal);
+        assert!(
+            lanes.contains(e.route.last().unwrap()),
+            "{}: route {:?} misses the goal lanes {lanes:?}",
+            f.display(),
+            e.route
+        );
+        // Lane links and neighbours as declared: the first lanelet with a successor keeps it.
+        let l = &s.map.lanes[0];
+        assert!(l.polygon.area() > 1.0 && l.width > 2.0 && l.width < 6.0);
+    }
+    assert_eq!(versions.into_iter().collect::<Vec<_>>(), ["2018b", "2020a"]);
+}
+
+#[test]
+fn lanelet_links_neighbours_and_obstacle_states_are_read() {
+    let s = scenario::load(&shipped_one("USA_US101-3_3_T-1")).unwrap();
+    let idx = |id: &str| s.map.lane_index(id).unwrap();
+    // <lanelet id="31">: successor 29, adjacentRight 33 (same direction).
+    let l31 = &s.map.lanes[idx("31")];
+    assert_eq!(l31.successors, vec![idx("29")]);
+    let right = l31.right.unwrap();
+    assert_eq!((right.lane, right.same_direction), (idx("33"), true));
+    assert_eq!(s.map.lanes[idx("33")].left.map(|n| n.lane), Some(idx("31")));
+    // The centreline runs in the bounds' point order (south-east here).
+    let c = &l31.centerline;
+    assert!(c.last().x > c.first().x && c.last().y < c.first().y);
+    // <obstacle id="363">: rectangle 4.1148 x 2.4079, initial state at step 0, then step 1.
+    let a = s.agents.iter().find(|a| a.id == "363").unwrap();
+    assert_eq!((a.length, a.width), (4.1148, 2.4079));
+    let s0 = a.track.states[0];
+    assert_eq!((s0.t, s0.pos.x, s0.pos.y, s0.yaw, s0.v), (0.0, 20.3796, -18.5216, -0.7727, 10.6621));
+    let s1 = a.track.states[1];
+    assert!((s1.t - 0.1).abs() < 1e-12 && s1.pos.x == 21.1431);
+    assert_eq!(s.dt, 0.1);
+    assert!((s.duration - 3.1).abs() < 1e-9, "the recording ends at step 31");
+    // The goal: lanelet 31 between steps 30 and 31, speed up to 8.6007.
+    let g = s.ego.goal.as_ref().unwrap();
+    assert_eq!(g.lanes, vec![idx("31")]);
+    assert_eq!(g.time, Some([3.0, 3.1]));
+    assert_eq!(g.speed, Some([0.0, 8.6007]));
+}
+
+#[test]
+fn imported_toml_loads_to_the_same_scenario() {
+    for name in ["USA_US101-3_1_T-1", "USA_Lanker-1_3_T-1"] {
+        let f = shipped_one(name);
+        let (text, _) = scenario::commonroad_to_toml(&f, &CommonRoadParams::default()).unwrap();
+        let from_toml = scenario::parse("imported.toml", &text).unwrap_or_else(|e| panic!("{e}"));
+        let from_xml = scenario::load(&f).unwrap();
+        assert_eq!(from_toml, from_xml, "{name}");
+    }
+}
+
+#[test]
+fn vehicle_type_sets_the_ego() {
+    let f = shipped_one("USA_US101-5_1_T-1");
+    let (s, _) = scenario::load_with(&f, &CommonRoadParams { vehicle_type: 3, ..Default::default() }).unwrap();
+    assert_eq!((s.ego.length, s.ego.width), (4.569, 1.844));
+    assert!((s.ego.rear_offset - 1.3211363976).abs() < 1e-12);
+}
+
+/// A shipped file with the first occurrence of each `from` replaced, written to a temporary file.
+fn edited_all(name: &str, edits: &[(&str, &str)], tag: &str) -> PathBuf {
+    let mut text = std::fs::read_to_string(shipped_one(name)).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        text = text.replacen(from, to, 1);
+    }
+    let dir = temp(tag);
+    let p = dir.join(format!("{name}.xml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn edited(name: &str, from: &str, to: &str, tag: &str) -> PathBuf {
+    edited_all(name, &[(from, to)], tag)
+}
+
+const NO_LEFT_BOUND: [(&str, &str); 2] = [("<leftBound>", "<leftBoundary>"), ("</leftBound>", "</leftBoundary>")];
+
+fn import_error(p: &Path) -> String {
+    scenario::load(p).unwrap_err().to_string()
+}
+
+#[test]
+fn bad_files_give_errors_that_name_the_element() {
+    let name = "USA_US101-3_3_T-1";
+    // Malformed XML: position of the parser error.
+    let p = edited(name, "<lanelet id=\"31\">", "<lanelet id=\"31\">\n<broken", "malformed");
+    let m = import_error(&p);
+    assert!(m.contains("malformed XML") && m.contains(&format!("{name}.xml:")), "{m}");
+    // A missing required element.
+    let p = edited_all(name, &NO_LEFT_BOUND, "missing");
+    let m = import_error(&p);
+    assert!(m.contains("element <lanelet id=\"31\">") && m.contains("expected a <leftBound> element"), "{m}");
+    // An unsupported obstacle shape.
+    let p = edited_all(
+        name,
+        &[("<rectangle>\n        <length>4.1148", "<polygon>\n        <length>4.1148"), ("</rectangle>", "</polygon>")],
+        "shape",
+    );
+    let m = import_error(&p);
+    assert!(m.contains("<obstacle id=\"363\">/<shape>/<polygon>") && m.contains("unsupported shape"), "{m}");
+    // An unsupported obstacle type.
+    let p = edited(name, "<type>car</type>", "<type>train</type>", "type");
+    let m = import_error(&p);
+    assert!(m.contains("<type>") && m.contains("unsupported obstacle type `train`"), "{m}");
+    // A reference to a lanelet that does not exist.
+    let p = edited(name, "<successor ref=\"29\"/>", "<successor ref=\"2900\"/>", "ref");
+    let m = import_error(&p);
+    assert!(m.contains("<successor>") && m.contains("`2900`, which does not exist"), "{m}");
+    // A number that is not one.
+    let p = edited(name, "<x>20.3796</x>", "<x>twenty</x>", "number");
+    let m = import_error(&p);
+    assert!(m.contains("<obstacle id=\"363\">/<initialState>/<position>/<point>/<x>") && m.contains("`twenty`"), "{m}");
+}
+
+#[test]
+fn bad_file_exits_2_from_the_command_line() {
+    let p = edited_all("USA_US101-3_3_T-1", &NO_LEFT_BOUND, "cli-bad");
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["import", "commonroad", &path_str(&p), "--out", &path_str(&p.with_extension("toml"))])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("<lanelet id=\"31\">") && err.lines().count() == 1, "{err}");
+}
+
+#[test]
+fn import_command_writes_toml_that_plans() {
+    let dir = temp("cli-import");
+    let out = dir.join("us101.toml");
+    let f = shipped_one("USA_US101-3_3_T-1");
+    let st = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["import", "commonroad", &path_str(&f), "--out", &path_str(&out)])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.starts_with("# Imported from") && text.contains("[commonroad]"));
+    let st = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["--scenario", &path_str(&out), "--out", &path_str(&dir.join("plan"))])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert!(dir.join("plan/plan.json").exists());
+}
+
+#[test]
+fn an_obstacle_at_the_ego_pose_is_the_logged_ego() {
+    // Put obstacle 363 of US101-3_3 at the ego's initial pose (0, 0, -0.72).
+    let name = "USA_US101-3_3_T-1";
+    let from = "<x>20.3796</x>\n          <y>-18.5216</y>\n        </point>\n      </position>\n      <orientation>\n        <exact>-0.7727</exact>";
+    let to = "<x>0.0</x>\n          <y>0.0</y>\n        </point>\n      </position>\n      <orientation>\n        <exact>-0.7200</exact>";
+    let p = edited(name, from, to, "logged");
+    let s = scenario::load(&p).unwrap();
+    let logged = s.logged_ego.as_ref().expect("logged ego found");
+    assert_eq!(logged.id, "363");
+    assert!(s.agents.iter().all(|a| a.id != "363"), "the logged ego is not traffic");
+    let (report, _) = replay(&s, &Config::default(), &ReplayOptions::default(), "logged").unwrap();
+    assert!(report.collision.is_none(), "{:?}", report.collision);
+    assert!(report.progress_ratio.is_some_and(|r| r > 0.0), "{:?}", report.progress_ratio);
+}
+
+#[test]
+fn a_dynamic_obstacle_without_trajectory_is_present_for_one_step() {
+    let s = scenario::load(&shipped_one("USA_US101-3_1_T-1")).unwrap();
+    let short: Vec<_> = s.agents.iter().filter(|a| a.track.states.len() == 2).collect();
+    assert_eq!(short.len(), 1);
+    let a = short[0];
+    assert!((a.track.end() - 0.1).abs() < 1e-12);
+    assert!(a.track.state_at(0.5).is_none(), "gone after its only step");
+}
+
+/// The Python interpreter of a virtual environment with the CommonRoad reference tools: the one
+/// `PLANNER_COMMONROAD_PYTHON` names, else `target/commonroad-venv` (created here when missing, with
+/// the pinned versions of tests/commonroad/requirements.txt).
+fn reference_python() -> PathBuf {
+    if let Ok(p) = std::env::var("PLANNER_COMMONROAD_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let root = crate::common::root();
+    let venv = root.join("target/commonroad-venv");
+    let python = venv.join("bin/python");
+    let requirements = root.join("tests/commonroad/requirements.txt");
+    let wanted = std::fs::read_to_string(&requirements).unwrap();
+    // The marker holds the requirements the environment was built from; a change rebuilds it.
+    let marker = venv.join("planner-requirements.txt");
+    if std::fs::read_to_string(&marker).ok().as_deref() != Some(wanted.as_str()) {
+        let run = |cmd: &mut Command| {
+            let out = cmd.output().unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
+            assert!(out.status.success(), "{cmd:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+        };
+        let _ = std::fs::remove_dir_all(&venv);
+        run(Command::new("python3").args(["-m", "venv", &path_str(&venv)]));
+        run(Command::new(&python).args(["-m", "pip", "install", "--quiet", "-r"]).arg(&requirements));
+        std::fs::write(&marker, &wanted).unwrap();
+    }
+    python
+}
+
+#[test]
+fn closed_loop_solutions_pass_the_commonroad_reference_checks() {
+    let python = reference_python();
+    let dir = temp("solutions");
+    let cfg = Config::default();
+    let mut args = vec![crate::common::root().join("tests/commonroad/check_solutions.py").display().to_string()];
+    let mut reached = Vec::new();
+    for f in shipped() {
+        let s = scenario::load(&f).unwrap();
+        let (report, trace) = replay(&s, &cfg, &ReplayOptions::default(), &path_str(&f)).unwrap();
+        assert!(report.collision.is_none(), "{}: {:?}", s.name, report.collision);
+        // The run ends at the goal or at the end of the recording.
+        let end = report.goal.as_ref().and_then(|g| g.t).unwrap_or(s.duration);
+        assert!((report.duration - end).abs() < 1e-6, "{}: ran {} s, expected {end} s", s.name, report.duration);
+        reached.push(report.goal.as_ref().is_some_and(|g| g.reached));
+        let sol = dir.join(format!("{}.xml", s.name));
+        std::fs::write(&sol, planner::io::solution::write(&s, &trace.steps, &cfg.commonroad).unwrap()).unwrap();
+        args.push(path_str(&f));
+        args.push(path_str(&sol));
+        if let Some(l) = &s.logged_ego {
+            args.extend(["--ignore-obstacle".into(), format!("{}:{}", s.name, l.id)]);
+        }
+    }
+    let out = Command::new(&python).args(&args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 8, "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    for (l, reached) in lines.into_iter().zip(reached) {
+        // Our own reading of the line: the checks must have returned, not raised.
+        assert!(l.contains("\"starts_at_correct_state\": true"), "{l}");
+        assert!(l.contains("\"solution_feasible\": true"), "{l}");
+        assert!(l.contains("\"obstacle_collision\": false"), "{l}");
+        assert!(l.contains("\"boundary_collision\": false"), "{l}");
+        // Our goal report agrees with the reference tools'.
+        assert_eq!(l.contains("\"goal_reached\": true"), reached, "{l}");
+    }
+    assert!(out.status.success(), "{stdout}");
+}
