@@ -78,6 +78,9 @@ pub struct RiskParams {
     pub score_margin: f64,
     /// RiskBench tracks: velocity fitted over this much history [s]. Default 0.5.
     pub velocity_window: f64,
+    /// Score memory [s]: an actor's score is at least its previous score decayed by
+    /// exp(-dt / hold_time), so a risk once seen fades instead of flickering. 0 = off (default).
+    pub hold_time: f64,
     /// Kalman baseline: forecast horizon and lead-time discount [s]. Default 3.0 and 1.5.
     pub kalman_horizon: f64,
     pub kalman_discount: f64,
@@ -96,6 +99,7 @@ impl Default for RiskParams {
             visibility: VisibilityShape::Convex,
             score_margin: 0.0,
             velocity_window: 0.5,
+            hold_time: 0.0,
             kalman_horizon: 3.0,
             kalman_discount: 1.5,
             seed: 7,
@@ -790,6 +794,9 @@ impl Config {
         }
         if self.risk.score_margin < 0.0 {
             return Err(src.error("risk.score_margin", "expected a margin >= 0"));
+        }
+        if self.risk.hold_time < 0.0 {
+            return Err(src.error("risk.hold_time", "expected a time >= 0 (0 = no score memory)"));
         }
         if self.risk.max_range <= 0.0 {
             return Err(src.error("risk.max_range", "expected a positive range"));

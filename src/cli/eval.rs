@@ -17,8 +17,8 @@ use planner::InputError;
 
 #[derive(Debug, Subcommand)]
 pub enum EvalCommand {
-    /// Score every scenario of a RiskBench states folder and evaluate: DIR/metrics.json,
-    /// DIR/predictions.json, DIR/scores.json.
+    /// Score every scenario of a RiskBench states folder (state files, or recording folders of the
+    /// full per-frame format) and evaluate: DIR/metrics.json, DIR/predictions.json, DIR/scores.json.
     Riskbench(RiskbenchArgs),
     /// Evaluate a RiskBench prediction file (booleans).
     Score(ScoreArgs),
@@ -28,7 +28,9 @@ pub enum EvalCommand {
 
 #[derive(Debug, Args)]
 pub struct RiskbenchArgs {
-    /// Folder of per-scenario state files.
+    /// Folder of per-scenario state files (`*.json`) and/or recording folders (with `actors_data/`
+    /// and `ego_data/`, found below it; named `<basic>_<variant>` in the
+    /// `<basic>/variant_scenario/<variant>` layout).
     #[arg(long)]
     pub states: PathBuf,
     /// Ground-truth risky actors (GT_risk_collision.json).
@@ -189,7 +191,7 @@ pub fn score_folder(
     cfg: &planner::Config,
     shard: Option<(usize, usize)>,
 ) -> anyhow::Result<(PerTriple<f64>, Counts)> {
-    let mut files = super::list_files(dir, "json")?;
+    let mut files = planner::risk::recording::scenario_paths(dir)?;
     if let Some((k, n)) = shard {
         files = files.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, f)| f).collect();
     }
@@ -205,7 +207,7 @@ pub fn score_folder(
                 if i >= files.len() {
                     break;
                 }
-                let r = States::load(&files[i])
+                let r = States::load_any(&files[i])
                     .map(|st| (st.name.clone(), score(&st, method, ablation, cfg)))
                     .map_err(|e| e.to_string());
                 results.lock().unwrap()[i] = Some(r);

@@ -2,6 +2,7 @@
 //! field and baselines, the RiskBench input, and the metric suite.
 
 pub mod metrics;
+pub mod recording;
 pub mod riskbench;
 pub mod scene;
 pub mod scores;

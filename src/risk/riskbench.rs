@@ -15,11 +15,25 @@ use super::metrics::{GroundTruth, PerTriple};
 /// Frame rate of RiskBench [Hz].
 pub const HZ: f64 = 20.0;
 
-/// One scenario's observations: frames in increasing order, each with its actors' positions.
+/// One scenario's observations: frames in increasing order, each with its actors' ego-frame
+/// positions; and, from the full recording format only, what else is known per (frame, actor).
 #[derive(Debug, Clone, PartialEq)]
 pub struct States {
     pub name: String,
     pub frames: Vec<(i64, Vec<(String, Vec2)>)>,
+    pub observed: BTreeMap<(i64, String), Observed>,
+}
+
+/// What a full recording tells about an actor at a frame, in the ego frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observed {
+    pub class: crate::scene::AgentClass,
+    /// Velocity relative to the ego [m/s].
+    pub vel: Vec2,
+    /// Heading relative to the ego's [rad].
+    pub yaw: f64,
+    pub length: f64,
+    pub width: f64,
 }
 
 fn read(path: &Path) -> Result<String, InputError> {
@@ -37,6 +51,15 @@ fn json_error(path: &Path, e: serde_json::Error) -> InputError {
 }
 
 impl States {
+    /// Reads a scenario: a recording folder (full format, see [`super::recording`]) or a state file.
+    pub fn load_any(path: &Path) -> Result<States, InputError> {
+        if super::recording::is_recording(path) {
+            super::recording::load(path)
+        } else {
+            Self::load(path)
+        }
+    }
+
     /// Reads a state file; the scenario name is the file stem.
     pub fn load(path: &Path) -> Result<States, InputError> {
         let text = read(path)?;
@@ -75,7 +98,7 @@ impl States {
             frames.push((frame, list));
         }
         frames.sort_by_key(|f| f.0);
-        Ok(States { name: name.to_string(), frames })
+        Ok(States { name: name.to_string(), frames, observed: BTreeMap::new() })
     }
 }
 

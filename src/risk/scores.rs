@@ -4,6 +4,8 @@
 //!
 //! RiskBench states carry no classes, sizes or speeds: every actor is taken as a car (4.5 x 1.8 m),
 //! predicted with constant velocity relative to the ego, and its MAF uses that relative speed.
+//! A full recording also gives class, size, heading and relative velocity: MC-Risk then weighs
+//! the MAF by class and scores VRUs with their VRF, and the baselines use the real boxes.
 
 use std::collections::BTreeMap;
 
@@ -11,12 +13,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::field::maf::ModeField;
+use crate::field::vrf::VrfField;
 use crate::geometry::{v2, Vec2};
 use crate::plan::footprint::Footprint;
 use crate::predict::{Mode, ModePoint};
+use crate::scene::{AgentClass, AgentState};
 use crate::sim::contact::{distance, Box2};
 
-use super::riskbench::{tracks, States, HZ};
+use super::riskbench::{tracks, Observed, States, HZ};
 
 /// Scoring method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -52,7 +56,10 @@ fn ego_box() -> Box2 {
     Box2 { c: Vec2::zeros(), yaw: 0.0, length: CAR.0, width: CAR.1 }
 }
 
-fn actor_box(p: Vec2, vel: Vec2) -> Box2 {
+fn actor_box(p: Vec2, vel: Vec2, known: Option<&Observed>) -> Box2 {
+    if let Some(o) = known {
+        return Box2 { c: p, yaw: o.yaw, length: o.length, width: o.width };
+    }
     let yaw = if vel.norm() > 0.5 { vel.y.atan2(vel.x) } else { 0.0 };
     Box2 { c: p, yaw, length: CAR.0, width: CAR.1 }
 }
@@ -127,7 +134,6 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
         Ablation::None => {}
     }
     let maf = cfg.effective_maf();
-    let (m_v, t_factor) = (maf.mass.car, maf.type_factor.car);
     // The ego footprint, grown by the score margin, sampled a little more densely when grown.
     let grow = cfg.risk.score_margin;
     let extra = if grow > 0.0 { 2 } else { 0 };
@@ -141,27 +147,48 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
     let steps = (cfg.prediction.horizon / cfg.prediction.dt).round() as usize;
     let mut out = ScenarioScores::default();
     let mut filters: BTreeMap<String, Kalman> = BTreeMap::new();
+    // Score memory: (time, held score) per actor.
+    let mut held: BTreeMap<String, (f64, f64)> = BTreeMap::new();
     for (frame, actors) in tracks(states, s.velocity_window) {
         let t = frame as f64 / HZ;
         let mut row = BTreeMap::new();
-        for (id, tr) in actors {
-            if tr.observations < 2 {
+        for (id, mut tr) in actors {
+            let known = states.observed.get(&(frame, id.clone()));
+            if let Some(o) = known {
+                // The recording's velocity, not one estimated from positions.
+                tr.vel = o.vel;
+            } else if tr.observations < 2 {
                 out.single_observation += 1;
             }
             let value = match method {
                 Method::McRisk => {
-                    let points = (0..=steps)
-                        .map(|k| {
-                            let tau = k as f64 * cfg.prediction.dt;
-                            ModePoint { t: tau, pos: tr.pos + tr.vel * tau, v: tr.vel.norm() }
-                        })
-                        .collect();
-                    match ModeField::new(&Mode { probability: 1.0, points }, m_v, t_factor, &maf) {
-                        Some(f) => footprint.samples.iter().map(|b| f.value(v2(b.x, b.y))).fold(0.0, f64::max),
-                        None => 0.0,
+                    let class = known.map_or(AgentClass::Car, |o| o.class);
+                    if class.is_vru() && !cfg.field.ablation.no_vrf {
+                        let st = AgentState {
+                            t,
+                            pos: tr.pos,
+                            yaw: known.map_or(0.0, |o| o.yaw),
+                            v: tr.vel.norm(),
+                            vel: tr.vel,
+                            acc: 0.0,
+                        };
+                        let f = VrfField::new(&st, class, &cfg.field.vrf);
+                        footprint.samples.iter().map(|b| f.value(v2(b.x, b.y))).fold(0.0, f64::max)
+                    } else {
+                        let points = (0..=steps)
+                            .map(|k| {
+                                let tau = k as f64 * cfg.prediction.dt;
+                                ModePoint { t: tau, pos: tr.pos + tr.vel * tau, v: tr.vel.norm() }
+                            })
+                            .collect();
+                        let (m_v, t_factor) = (maf.mass.get(class), maf.type_factor.get(class));
+                        match ModeField::new(&Mode { probability: 1.0, points }, m_v, t_factor, &maf) {
+                            Some(f) => footprint.samples.iter().map(|b| f.value(v2(b.x, b.y))).fold(0.0, f64::max),
+                            None => 0.0,
+                        }
                     }
                 }
-                Method::Range => 1.0 / (1.0 + distance(&ego_box(), &actor_box(tr.pos, tr.vel))),
+                Method::Range => 1.0 / (1.0 + distance(&ego_box(), &actor_box(tr.pos, tr.vel, known))),
                 Method::Kalman => {
                     let kf = filters.entry(id.clone()).or_insert_with(|| Kalman::new(tr.pos, t));
                     if kf.t < t {
@@ -172,11 +199,20 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
                     (0..=n)
                         .map(|k| {
                             let tau = k as f64 * 0.1;
-                            (-tau / s.kalman_discount).exp() / (1.0 + distance(&ego_box(), &actor_box(p + v * tau, v)))
+                            (-tau / s.kalman_discount).exp()
+                                / (1.0 + distance(&ego_box(), &actor_box(p + v * tau, v, known)))
                         })
                         .fold(0.0, f64::max)
                 }
                 Method::Random => uniform(s.seed, &[&states.name, &frame.to_string(), &id]),
+            };
+            let value = if s.hold_time > 0.0 && method != Method::Random {
+                let prev = held.get(&id).map_or(0.0, |&(tp, v)| v * (-(t - tp) / s.hold_time).exp());
+                let v = value.max(prev);
+                held.insert(id.clone(), (t, v));
+                v
+            } else {
+                value
             };
             row.insert(id, value);
         }
