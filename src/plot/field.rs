@@ -47,6 +47,7 @@ pub fn render(
             .map_err(pe)?;
         draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
+        super::draw_goal(&mut chart, &scenario.ego)?;
         draw_agents(&mut chart, &scenario.agents, predictions, t)?;
         draw_ego(&mut chart, &scenario.ego)?;
         draw_colorbar(&side, vmax, "risk R (off-road saturates)")?;

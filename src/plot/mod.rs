@@ -13,7 +13,7 @@ use plotters::prelude::*;
 use crate::field::Grid;
 use crate::geometry::{box_corners, Aabb, Vec2};
 use crate::predict::Prediction;
-use crate::scene::{Agent, AgentClass, Ego, Map};
+use crate::scene::{Agent, AgentClass, Ego, GoalShape, Map};
 
 /// The chart type every map view draws on.
 pub type MapChart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -220,6 +220,35 @@ pub fn draw_agents(
         let label = (s.pos.x + a.length.max(a.width) / 2.0 + 0.3, s.pos.y + a.width.max(1.0));
         chart
             .draw_series(std::iter::once(Text::new(a.id.clone(), label, ("sans-serif", 12).into_font().color(&WHITE))))
+            .map_err(pe)?;
+    }
+    Ok(())
+}
+
+/// Outlines the ego's goal region (gold), when it has one with a place.
+pub fn draw_goal(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
+    let Some(goal) = &ego.goal else { return Ok(()) };
+    let gold = RGBColor(255, 200, 40);
+    for shape in &goal.shapes {
+        let pts: Vec<Vec2> = match shape {
+            GoalShape::Circle { center, radius } => (0..32)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 32.0;
+                    center + Vec2::new(a.cos(), a.sin()) * *radius
+                })
+                .collect(),
+            GoalShape::Polygon(p) => p.points.clone(),
+        };
+        chart.draw_series(std::iter::once(PathElement::new(closed(&pts), gold.stroke_width(2)))).map_err(pe)?;
+    }
+    if !goal.shapes.is_empty() {
+        let c = goal.center();
+        chart
+            .draw_series(std::iter::once(Text::new(
+                "goal".to_string(),
+                (c.x + 1.0, c.y + 1.0),
+                ("sans-serif", 12).into_font().color(&gold),
+            )))
             .map_err(pe)?;
     }
     Ok(())

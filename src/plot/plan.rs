@@ -41,6 +41,7 @@ pub fn render(
         let mut chart = map_chart(&main, &extent, &title)?;
         draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
+        super::draw_goal(&mut chart, &scenario.ego)?;
         draw_agents(&mut chart, &scenario.agents, predictions, 0.0)?;
         draw_ego(&mut chart, &scenario.ego)?;
         let path: Vec<(f64, f64)> = plan

@@ -49,6 +49,7 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace) -> anyhow::Re
         }
         chart.draw_series(rects).map_err(pe)?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
+        super::draw_goal(&mut chart, &scenario.ego)?;
         for (i, a) in scenario.agents.iter().enumerate() {
             let pts: Vec<(f64, f64)> = trace.agents.iter().filter_map(|s| s[i].map(|s| (s.pos.x, s.pos.y))).collect();
             let color = class_color(a.class);

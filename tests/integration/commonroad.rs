@@ -305,3 +305,58 @@ fn closed_loop_solutions_pass_the_commonroad_reference_checks() {
     }
     assert!(out.status.success(), "{stdout}");
 }
+
+#[test]
+fn static_obstacles_and_circles_in_both_layouts() {
+    // 2020a: <staticObstacle> with a circle shape.
+    let p = edited_all(
+        "USA_Peach-4_8_T-1",
+        &[
+            ("<dynamicObstacle id=\"507\">", "<staticObstacle id=\"507\">"),
+            (
+                "<rectangle>\n        <length>4.572</length>\n        <width>2.0422</width>\n      </rectangle>",
+                "<circle>\n        <radius>1.2</radius>\n      </circle>",
+            ),
+            ("</dynamicObstacle>", "</staticObstacle>"),
+        ],
+        "static-2020a",
+    );
+    let s = scenario::load(&p).unwrap_or_else(|e| panic!("{e}"));
+    let a = s.agents.iter().find(|a| a.id == "507").unwrap();
+    assert_eq!((a.length, a.width), (2.4, 2.4));
+    assert_eq!(a.track.states.len(), 1, "a static obstacle is one state");
+    assert!(a.track.state_at(5.0).is_some_and(|st| st.v == 0.0), "present, standing, all the time");
+    // 2018b: <role>static</role>.
+    let p = edited("USA_US101-3_3_T-1", "<role>dynamic</role>", "<role>static</role>", "static-2018b");
+    let s = scenario::load(&p).unwrap();
+    let a = s.agents.iter().find(|a| a.id == "363").unwrap();
+    assert_eq!(a.track.states.len(), 1);
+}
+
+#[test]
+fn replay_command_writes_a_solution_file() {
+    let dir = temp("cli-replay");
+    let f = shipped_one("USA_US101-3_3_T-1");
+    let st = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["replay", "--scenario", &path_str(&f), "--out", &path_str(&dir)])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(dir.join("solution.xml")).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let root = doc.root_element();
+    assert_eq!(root.tag_name().name(), "CommonRoadSolution");
+    assert_eq!(root.attribute("benchmark_id"), Some("KS2:JB1:USA_US101-3_3_T-1:2018b"));
+    let traj = root.children().find(|n| n.is_element()).unwrap();
+    assert_eq!((traj.tag_name().name(), traj.attribute("planningProblem")), ("ksTrajectory", Some("396")));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    // One state per step up to the goal (reached at 3.0 s, step 30), times 0..=30.
+    let states: Vec<_> = traj.children().filter(|n| n.has_tag_name("ksState")).collect();
+    assert_eq!(report["goal"]["reached"], true, "{report}");
+    let last_step = (report["goal"]["t"].as_f64().unwrap() / 0.1).round() as usize;
+    assert_eq!(states.len(), last_step + 1);
+    let time = |n: &roxmltree::Node| n.children().find(|c| c.has_tag_name("time")).unwrap().text().unwrap().to_string();
+    assert_eq!(time(&states[0]), "0");
+    assert_eq!(time(states.last().unwrap()), last_step.to_string());
+}
