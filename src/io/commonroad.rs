@@ -202,6 +202,19 @@ impl<'a, 'input> Xml<'a, 'input> {
         }
     }
 
+    /// A shape's `<center>` and `<orientation>` (absent: the origin and 0).
+    fn placement(&self, shape: Node) -> Res<([f64; 2], f64)> {
+        let c = match self.child(shape, "center") {
+            Some(c) => self.point(c)?,
+            None => [0.0, 0.0],
+        };
+        let rot = match self.child(shape, "orientation") {
+            Some(r) => self.number(r)?,
+            None => 0.0,
+        };
+        Ok((c, rot))
+    }
+
     fn scenario(&self, params: &CommonRoadParams) -> Res<Import> {
         let root = self.doc.root_element();
         if !root.has_tag_name("commonRoad") {
@@ -466,14 +479,7 @@ impl<'a, 'input> Xml<'a, 'input> {
             }
         };
         let centred = |n: Node| -> Res<()> {
-            let off = match self.child(n, "center") {
-                Some(c) => self.point(c)?,
-                None => [0.0, 0.0],
-            };
-            let rot = match self.child(n, "orientation") {
-                Some(r) => self.number(r)?,
-                None => 0.0,
-            };
+            let (off, rot) = self.placement(n)?;
             if off != [0.0, 0.0] || rot != 0.0 {
                 return Err(
                     self.err(n, "unsupported shape: an obstacle shape must be centred and aligned with the obstacle")
@@ -553,22 +559,12 @@ impl<'a, 'input> Xml<'a, 'input> {
                 match s.tag_name().name() {
                     "rectangle" => {
                         let (l, w) = (self.num_child(s, "length")?, self.num_child(s, "width")?);
-                        let c = match self.child(s, "center") {
-                            Some(c) => self.point(c)?,
-                            None => [0.0, 0.0],
-                        };
-                        let rot = match self.child(s, "orientation") {
-                            Some(r) => self.number(r)?,
-                            None => 0.0,
-                        };
+                        let (c, rot) = self.placement(s)?;
                         let corners = box_corners(v2(c[0], c[1]), rot, l, w);
                         goal.polygons.push(corners.iter().map(|p: &Vec2| [p.x, p.y]).collect());
                     }
                     "circle" => {
-                        let c = match self.child(s, "center") {
-                            Some(c) => self.point(c)?,
-                            None => [0.0, 0.0],
-                        };
+                        let (c, _) = self.placement(s)?;
                         if goal.radius.is_some() {
                             return Err(self.err(s, "unsupported goal: more than one circle"));
                         }
