@@ -12,7 +12,7 @@ use planner::InputError;
 
 #[derive(Debug, Args)]
 pub struct FieldArgs {
-    /// Scenario file (TOML).
+    /// Scenario file (TOML, or CommonRoad .xml).
     #[arg(long)]
     pub scenario: PathBuf,
     /// Output directory.

@@ -33,7 +33,7 @@ pub struct Cli {
 pub enum Command {
     /// Plan the ego trajectory with the risk-aware MPC: DIR/plan.json and DIR/plan.svg (the default).
     Plan(plan::PlanArgs),
-    /// Closed-loop replay: DIR/report.json, steps.csv, replay.svg, replay-animated.svg.
+    /// Closed-loop replay: DIR/report.json, steps.csv, replay.svg, replay-animated.svg (and solution.xml for CommonRoad).
     Replay(replay::ReplayArgs),
     /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
     Field(field::FieldArgs),

@@ -19,7 +19,7 @@ pub const DEFAULT_SCENARIO: (&str, &str) =
 
 #[derive(Debug, Args, Clone, Default)]
 pub struct PlanArgs {
-    /// Scenario file (TOML); without it the bundled intersection scenario is planned.
+    /// Scenario file (TOML, or CommonRoad .xml); without it the bundled intersection scenario is planned.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Output directory.

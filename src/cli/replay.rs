@@ -15,7 +15,7 @@ use planner::InputError;
 
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
-    /// One scenario file.
+    /// One scenario file (TOML, or CommonRoad .xml: also writes DIR/solution.xml).
     #[arg(long, conflicts_with = "scenarios", required_unless_present = "scenarios")]
     pub scenario: Option<PathBuf>,
     /// A folder of scenarios: replay them all and write a summary.

@@ -13,7 +13,7 @@ use planner::sim::{replay, ReplayOptions};
 
 #[derive(Debug, Args)]
 pub struct RiskArgs {
-    /// Scenario file (TOML) with a map.
+    /// Scenario file (TOML, or CommonRoad .xml) with a map.
     #[arg(long)]
     pub scenario: PathBuf,
     #[arg(long)]
