@@ -2,10 +2,7 @@
 //! of any RiskBench prediction file, and merging of sharded runs.
 
 use std::collections::BTreeMap;
-use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use clap::{Args, Subcommand};
 use serde::{Deserialize, Serialize};
@@ -195,37 +192,19 @@ pub fn score_folder(
     if let Some((k, n)) = shard {
         files = files.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, f)| f).collect();
     }
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<ScenarioResult>>> = Mutex::new((0..files.len()).map(|_| None).collect());
-    let tty = std::io::stderr().is_terminal();
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(files.len().max(1));
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                if i >= files.len() {
-                    break;
-                }
-                let r = States::load_any(&files[i])
-                    .map(|st| (st.name.clone(), score(&st, method, ablation, cfg)))
-                    .map_err(|e| e.to_string());
-                results.lock().unwrap()[i] = Some(r);
-                let d = done.fetch_add(1, Ordering::SeqCst) + 1;
-                if tty && (d.is_multiple_of(25) || d == files.len()) {
-                    let filled = d * 30 / files.len();
-                    eprint!("\r[{}{}] {d}/{}", "#".repeat(filled), " ".repeat(30 - filled), files.len());
-                    let _ = std::io::stderr().flush();
-                }
-            });
-        }
-    });
-    if tty {
-        eprintln!();
-    }
+    let results: Vec<ScenarioResult> = super::parallel(
+        files.len(),
+        25,
+        |_| String::new(),
+        |i| {
+            States::load_any(&files[i])
+                .map(|st| (st.name.clone(), score(&st, method, ablation, cfg)))
+                .map_err(|e| e.to_string())
+        },
+    );
     let mut scores = BTreeMap::new();
     let mut counts = Counts::default();
-    for r in results.into_inner().unwrap().into_iter().flatten() {
+    for r in results {
         match r {
             Ok((name, s)) => {
                 counts.scenarios_read += 1;

@@ -7,7 +7,10 @@ pub mod plan;
 mod replay;
 mod risk;
 
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use clap::{Parser, Subcommand};
 
@@ -81,6 +84,46 @@ pub fn load_scenario(path: &Path, cfg: &Config) -> Result<planner::scene::Scenar
         eprintln!("note: {}: {n}", path.display());
     }
     Ok(scenario)
+}
+
+/// Runs `job(i)` for every `i < n` on all cores and returns the results in order. On a terminal
+/// a progress bar on stderr is redrawn every `every` finished jobs, followed by `label(i)` of the
+/// job that just finished (when not empty).
+pub fn parallel<T: Send>(
+    n: usize,
+    every: usize,
+    label: impl Fn(usize) -> String + Sync,
+    job: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
+    let tty = std::io::stderr().is_terminal();
+    let threads = std::thread::available_parallelism().map_or(1, |c| c.get()).min(n.max(1));
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= n {
+                    break;
+                }
+                let r = job(i);
+                results.lock().unwrap()[i] = Some(r);
+                let d = done.fetch_add(1, Ordering::SeqCst) + 1;
+                if tty && (d.is_multiple_of(every.max(1)) || d == n) {
+                    let filled = d * 30 / n;
+                    let name = label(i);
+                    let name = if name.is_empty() { name } else { format!(" {name:<30}") };
+                    eprint!("\r[{}{}] {d}/{n}{name}", "#".repeat(filled), " ".repeat(30 - filled));
+                    let _ = std::io::stderr().flush();
+                }
+            });
+        }
+    });
+    if tty && n > 0 {
+        eprintln!();
+    }
+    results.into_inner().unwrap().into_iter().map(|r| r.expect("every job ran")).collect()
 }
 
 /// Creates the output directory.

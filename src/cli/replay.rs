@@ -1,10 +1,7 @@
 //! `planner replay`: closed-loop replay of one scenario, or of every scenario in a folder (in
 //! parallel on all cores) with a summary table.
 
-use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use clap::Args;
 use serde::Serialize;
@@ -143,38 +140,12 @@ fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::
         )
         .into());
     }
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<Report>>>> = Mutex::new((0..files.len()).map(|_| None).collect());
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(files.len());
-    let tty = std::io::stderr().is_terminal();
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                if i >= files.len() {
-                    break;
-                }
-                let stem = files[i].file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-                let r = replay_one(&files[i], &out.join(&stem), cfg, opts);
-                results.lock().unwrap()[i] = Some(r);
-                let d = done.fetch_add(1, Ordering::SeqCst) + 1;
-                if tty {
-                    let width = 30;
-                    let filled = d * width / files.len();
-                    eprint!("\r[{}{}] {d}/{} {stem:<30}", "#".repeat(filled), " ".repeat(width - filled), files.len());
-                    let _ = std::io::stderr().flush();
-                }
-            });
-        }
-    });
-    if tty {
-        eprintln!();
-    }
+    let stem = |i: usize| files[i].file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    let results = super::parallel(files.len(), 1, stem, |i| replay_one(&files[i], &out.join(stem(i)), cfg, opts));
     let mut rows = Vec::new();
     let mut failures = Vec::new();
-    for (f, r) in files.iter().zip(results.into_inner().unwrap()) {
-        match r.expect("every scenario ran") {
+    for (f, r) in files.iter().zip(results) {
+        match r {
             Ok(rep) => rows.push(Row {
                 scenario: rep.scenario.clone(),
                 goal: goal_text(&rep),

@@ -666,7 +666,7 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
     let state = EgoState { x: e.x, y: e.y, yaw: e.yaw, v: e.v, steer: e.steer };
     let goal = e.goal.as_ref().map(|g| build_goal(g, map, src)).transpose()?;
     let pos = state.pos();
-    let ego = |route: Vec<usize>, reference: Polyline, goal: Option<Goal>| Ego {
+    let ego = |route: Vec<usize>, reference: Polyline, goal: Option<Goal>, goal_station: Option<f64>| Ego {
         state,
         length: e.length,
         width: e.width,
@@ -678,7 +678,7 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         route,
         reference,
         goal,
-        goal_station: None,
+        goal_station,
     };
     if map.lanes.is_empty() {
         if e.route.as_ref().is_some_and(|r| !r.is_empty()) {
@@ -687,7 +687,7 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
         let end = goal.as_ref().map(|g| g.center()).unwrap_or(pos + heading(e.yaw) * 500.0);
         let reference =
             Polyline::new([pos, end]).ok_or_else(|| src.error("ego.goal", "the goal is at the ego's position"))?;
-        return Ok(ego(vec![], reference, goal));
+        return Ok(ego(vec![], reference, goal, None));
     }
     let route = if let Some(ids) = &e.route {
         if ids.is_empty() {
@@ -725,9 +725,7 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
     };
     let reference = route_reference(map, &route, pos);
     let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, g));
-    let mut e = ego(route, reference, goal);
-    e.goal_station = station;
-    Ok(e)
+    Ok(ego(route, reference, goal, station))
 }
 
 /// Where along the reference the goal is [m]: the projection of the goal's shapes' centre, or,

@@ -238,13 +238,18 @@ impl Problem<'_> {
         (pairs.into_iter().take(COLLISION_ROWS).map(|p| p.1).collect(), intrusion.max(0.0))
     }
 
+    /// The steering bound at speed `v`: the vehicle's, tightened so that the lateral acceleration
+    /// `v^2 tan(steer) / L` stays within `max_lat_accel`.
+    fn steer_bound(&self, v: f64) -> f64 {
+        self.vehicle.max_steer.min(lateral_steer_limit(self.vehicle.max_lat_accel, self.model.wheelbase, v))
+    }
+
     /// Soft-limit violations of a state: speed, steering, corridor, risk budget, collision.
     fn violations(&self, x: &State, d: &StepData) -> [f64; SLACKS] {
         let v = self.vehicle;
         [
             (x[V] - v.max_speed).max(v.min_speed - x[V]).max(0.0),
-            (x[STEER].abs() - v.max_steer.min(lateral_steer_limit(v.max_lat_accel, self.model.wheelbase, x[V])))
-                .max(0.0),
+            (x[STEER].abs() - self.steer_bound(x[V])).max(0.0),
             (d.e - d.e_hi).max(d.e_lo - d.e).max(0.0),
             (d.risk.agents.value - self.params.risk_budget).max(0.0),
             d.intrusion,
@@ -478,9 +483,8 @@ impl Problem<'_> {
             let (x, d) = (&t.xs[k], &t.steps[k]);
             le(qp, &[(xo(k) + V, 1.0), (so(k, 0), -1.0)], veh.max_speed);
             le(qp, &[(xo(k) + V, -1.0), (so(k, 0), -1.0)], -veh.min_speed);
-            // Steering within its bound and within the lateral-acceleration limit at this step's
-            // speed (v^2 tan(steer) / L <= a_lat, at the iterate's speed).
-            let steer_max = veh.max_steer.min(lateral_steer_limit(veh.max_lat_accel, self.model.wheelbase, x[V]));
+            // Steering within its bound at the iterate's speed.
+            let steer_max = self.steer_bound(x[V]);
             le(qp, &[(xo(k) + STEER, 1.0), (so(k, 1), -1.0)], steer_max);
             le(qp, &[(xo(k) + STEER, -1.0), (so(k, 1), -1.0)], steer_max);
             // e(xi) ~ e + g'(xi - xi_bar) within [e_lo, e_hi].

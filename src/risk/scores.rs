@@ -153,7 +153,8 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
         let t = frame as f64 / HZ;
         let mut row = BTreeMap::new();
         for (id, mut tr) in actors {
-            let known = states.observed.get(&(frame, id.clone()));
+            // Only recordings know more than positions (no key built for state files).
+            let known = if states.observed.is_empty() { None } else { states.observed.get(&(frame, id.clone())) };
             if let Some(o) = known {
                 // The recording's velocity, not one estimated from positions.
                 tr.vel = o.vel;
