@@ -214,6 +214,19 @@ pub fn score_folder(
             Err(e) => counts.scenarios_failed.push(e),
         }
     }
+    // Failed scenarios are counted and skipped; but with none read there is nothing to evaluate.
+    if counts.scenarios_read == 0 && !files.is_empty() {
+        return Err(InputError::new(
+            dir.display().to_string(),
+            "",
+            format!(
+                "no scenario could be read ({} failed; the first: {})",
+                counts.scenarios_failed.len(),
+                counts.scenarios_failed[0]
+            ),
+        )
+        .into());
+    }
     Ok((scores, counts))
 }
 

@@ -302,3 +302,22 @@ fn eval_reads_recording_folders() {
         serde_json::from_str(&std::fs::read_to_string(out.join("predictions.json")).unwrap()).unwrap();
     assert_eq!(pred[name]["2"]["501"], true, "{pred}");
 }
+
+#[test]
+fn eval_with_no_readable_scenario_exits_2() {
+    let root = temp_root("unreadable");
+    let dir = write_recording(&root.join("states"));
+    std::fs::write(dir.join("ego_data/00000001.json"), "{").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["eval", "riskbench", "--states"])
+        .arg(root.join("states"))
+        .args(["--gt", &data().join("metadata/GT_risk_collision.json").display().to_string()])
+        .args(["--critical", &data().join("metadata/GT_critical_point_collision.json").display().to_string()])
+        .arg("--out")
+        .arg(root.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no scenario could be read") && err.contains("00000001.json"), "{err}");
+}
