@@ -15,8 +15,10 @@ pub mod plan;
 pub mod plot;
 pub mod predict;
 pub mod risk;
+pub mod routing;
 pub mod scene;
 pub mod sim;
+pub mod source;
 
 pub use config::Config;
 pub use error::InputError;

@@ -7,8 +7,8 @@ use clap::Args;
 use serde::Serialize;
 
 use planner::field::{Grid, Layers, Scratch};
+use planner::plan::profile::RouteProfile;
 use planner::plan::qp::QpSolver;
-use planner::plan::route::RouteProfile;
 use planner::plan::setup::Setup;
 use planner::plan::{plan, Plan};
 use planner::scene::Scenario;

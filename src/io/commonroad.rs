@@ -22,47 +22,15 @@ use std::path::Path;
 
 use roxmltree::{Document, Node};
 
-use crate::config::CommonRoadParams;
+use crate::config::{CommonRoadParams, VehicleType};
 use crate::error::InputError;
 use crate::geometry::{box_corners, v2, Vec2};
-use crate::io::scenario::{
-    build_map, route_reference, route_to_goal, Direction, RawAgent, RawEgo, RawGoal, RawLane, RawMap, RawNeighbour,
-    RawScenario, RawState,
-};
-use crate::io::source::Source;
+use crate::io::build::build_goal;
+use crate::io::map::build_map;
+use crate::io::raw::{Direction, RawAgent, RawEgo, RawGoal, RawLane, RawMap, RawNeighbour, RawScenario, RawState};
+use crate::routing::{goal_station, route_reference, route_to_goal, straightest};
 use crate::scene::{AgentClass, CommonRoadInfo};
-
-/// A CommonRoad vehicle type: the parameters of the kinematic single-track model that the
-/// CommonRoad solution checker uses for it (vehicle models documentation, parameter sets 1-3).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VehicleType {
-    pub id: u8,
-    pub length: f64,
-    pub width: f64,
-    /// Centre of gravity to front and rear axle [m]; the KS reference point is the rear axle.
-    pub a: f64,
-    pub b: f64,
-    /// Steering angle and steering rate bounds [rad, rad/s].
-    pub max_steer: f64,
-    pub max_steer_rate: f64,
-}
-
-impl VehicleType {
-    pub fn of(id: u8) -> Option<VehicleType> {
-        let t =
-            |length, width, a, b, max_steer| VehicleType { id, length, width, a, b, max_steer, max_steer_rate: 0.4 };
-        match id {
-            1 => Some(t(4.298, 1.674, 0.88392, 1.50876, 0.91)),
-            2 => Some(t(4.508, 1.61, 1.1561957064, 1.4227170936, 1.066)),
-            3 => Some(t(4.569, 1.844, 1.1507916024, 1.3211363976, 1.023)),
-            _ => None,
-        }
-    }
-
-    pub fn wheelbase(&self) -> f64 {
-        self.a + self.b
-    }
-}
+use crate::source::Source;
 
 /// Whether a scenario path is a CommonRoad file (by its extension).
 pub fn is_commonroad(path: &Path) -> bool {
@@ -603,7 +571,7 @@ impl<'a, 'input> Xml<'a, 'input> {
             );
         };
         let goal = match &raw.ego.goal {
-            Some(g) => Some(crate::io::scenario::build_goal(g, &map, &src)?),
+            Some(g) => Some(build_goal(g, &map, &src)?),
             None => None,
         };
         let route = match goal.as_ref().filter(|g| !g.shapes.is_empty()) {
@@ -611,14 +579,14 @@ impl<'a, 'input> Xml<'a, 'input> {
                 notes.push(
                     "the goal is not reachable on the lane graph: the route follows the straightest lanes".into(),
                 );
-                map.straightest_route(start, 300.0)
+                straightest(&map, start, 300.0)
             }),
-            None => map.straightest_route(start, 300.0),
+            None => straightest(&map, start, 300.0),
         };
         let reference = route_reference(&map, &route, pos);
         let limit = self.speed_limit(root, &map.lanes[start].id);
         let arrival = goal.as_ref().and_then(|g| {
-            let station = crate::io::scenario::goal_station(&map, &route, &reference, g)?;
+            let station = goal_station(&map, &route, &reference, g)?;
             let [t0, t1] = g.time?;
             let t = (t0 + t1) / 2.0;
             // A goal already reached in place sets no arrival speed.

@@ -4,15 +4,15 @@
 //!
 //! - [`model`]: the bicycle, RK4 discretisation, exact Jacobians.
 //! - [`footprint`]: the field over the ego footprint, with gradient and PSD curvature.
-//! - [`route`]: drivable extents and speed caps along the route.
+//! - [`profile`]: drivable extents and speed caps along the route.
 //! - [`qp`]: the QP layout and the persistent clarabel solver.
 //! - [`scp`]: the SCP loop, its acceptance test and the braking fallback.
 
 pub mod footprint;
 pub mod model;
 pub mod obstacles;
+pub mod profile;
 pub mod qp;
-pub mod route;
 pub mod scp;
 pub mod setup;
 

@@ -9,7 +9,7 @@ use crate::scene::Scenario;
 use super::footprint::Footprint;
 use super::model::Bicycle;
 use super::obstacles::Obstacles;
-use super::route::RouteProfile;
+use super::profile::RouteProfile;
 use super::scp::rear_axle_state;
 use super::Problem;
 

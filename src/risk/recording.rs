@@ -231,7 +231,7 @@ pub fn load(dir: &Path) -> Result<States, InputError> {
                 None if vel.norm() > 1e-3 => vel.y.atan2(vel.x),
                 None => ego.yaw,
             };
-            let (length, width) = size.unwrap_or_else(|| crate::io::scenario::default_size(class));
+            let (length, width) = size.unwrap_or_else(|| crate::scene::default_size(class));
             // Without attributes, a narrow vehicle is a two-wheeler.
             let class = if class == AgentClass::Car && !classes.contains_key(id) && width < 1.0 {
                 AgentClass::Motorcycle

@@ -40,7 +40,7 @@ impl Traffic {
                     return None;
                 }
                 let lane = map.match_lane(s0.pos, s0.yaw)?;
-                let seq = map.straightest_route(lane, 500.0);
+                let seq = crate::routing::straightest(map, lane, 500.0);
                 let path = Polyline::new(seq.iter().flat_map(|&i| map.lanes[i].centerline.points().iter().copied()))?;
                 let v_desired = a.track.states.iter().map(|s| s.v).fold(s0.v, f64::max).max(1.0);
                 Some(Driver { s: path.project(s0.pos).s, path, v: s0.v, v_desired })

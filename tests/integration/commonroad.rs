@@ -64,7 +64,7 @@ fn all_shipped_scenarios_import_in_both_layouts() {
         assert!(goal.time.is_some() && !goal.shapes.is_empty());
         assert!(!e.route.is_empty() && e.desired_speed > 0.0);
         // The route reaches a lane the goal lies on.
-        let lanes = scenario::goal_lanes(&s.map, goal);
+        let lanes = planner::routing::goal_lanes(&s.map, goal);
         assert!(
             lanes.contains(e.route.last().unwrap()),
             "{}: route {:?} misses the goal lanes {lanes:?}",

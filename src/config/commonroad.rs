@@ -1,0 +1,97 @@
+//! CommonRoad import and solution export: the ego's vehicle type and the cost function id.
+
+use serde::{Deserialize, Serialize};
+
+use super::Check;
+use crate::error::InputError;
+
+/// CommonRoad import and solution export.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommonRoadParams {
+    /// The ego's vehicle type, CommonRoad's numbering: 1 Ford Escort, 2 BMW 320i, 3 VW Vanagon.
+    /// It sets the ego's size, wheelbase, rear-axle position and steering limits on import, and
+    /// the solution's vehicle id (`KS<type>`). Default 2 (CommonRoad's usual choice).
+    pub vehicle_type: u8,
+    /// Cost function named in the solution's benchmark id. Default JB1.
+    pub cost_function: String,
+}
+
+impl Default for CommonRoadParams {
+    fn default() -> Self {
+        CommonRoadParams { vehicle_type: 2, cost_function: "JB1".into() }
+    }
+}
+
+/// The cost function ids a CommonRoad solution may name.
+const COST_FUNCTIONS: [&str; 9] = ["JB1", "SA1", "WX1", "SM1", "SM2", "SM3", "MW1", "TR1", "TR2"];
+
+impl CommonRoadParams {
+    pub fn validate(&self, c: &Check) -> Result<(), InputError> {
+        if VehicleType::of(self.vehicle_type).is_none() {
+            return Err(c.error(
+                "vehicle_type",
+                format!("expected 1 (Ford Escort), 2 (BMW 320i) or 3 (VW Vanagon), found {}", self.vehicle_type),
+            ));
+        }
+        if !COST_FUNCTIONS.contains(&self.cost_function.as_str()) {
+            return Err(c.error(
+                "cost_function",
+                format!(
+                    "expected a CommonRoad cost function id ({}), found `{}`",
+                    COST_FUNCTIONS.join(", "),
+                    self.cost_function
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The configured vehicle type (validated, so always one of the three).
+    pub fn vehicle(&self) -> VehicleType {
+        VehicleType::of(self.vehicle_type).unwrap_or(VehicleType::BMW_320I)
+    }
+}
+
+/// A CommonRoad vehicle type: the parameters of the kinematic single-track model that the
+/// CommonRoad solution checker uses for it (vehicle models documentation, parameter sets 1-3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleType {
+    pub id: u8,
+    pub length: f64,
+    pub width: f64,
+    /// Centre of gravity to front and rear axle [m]; the KS reference point is the rear axle.
+    pub a: f64,
+    pub b: f64,
+    /// Steering angle and steering rate bounds [rad, rad/s].
+    pub max_steer: f64,
+    pub max_steer_rate: f64,
+}
+
+impl VehicleType {
+    /// Type 2, CommonRoad's usual choice.
+    pub const BMW_320I: VehicleType = VehicleType {
+        id: 2,
+        length: 4.508,
+        width: 1.61,
+        a: 1.1561957064,
+        b: 1.4227170936,
+        max_steer: 1.066,
+        max_steer_rate: 0.4,
+    };
+
+    pub fn of(id: u8) -> Option<VehicleType> {
+        let t =
+            |length, width, a, b, max_steer| VehicleType { id, length, width, a, b, max_steer, max_steer_rate: 0.4 };
+        match id {
+            1 => Some(t(4.298, 1.674, 0.88392, 1.50876, 0.91)),
+            2 => Some(VehicleType::BMW_320I),
+            3 => Some(t(4.569, 1.844, 1.1507916024, 1.3211363976, 1.023)),
+            _ => None,
+        }
+    }
+
+    pub fn wheelbase(&self) -> f64 {
+        self.a + self.b
+    }
+}

@@ -1,0 +1,245 @@
+//! The risk-aware MPC: horizon, cost weights, soft-constraint penalties, trust region and budgets.
+
+use serde::{Deserialize, Serialize};
+
+use super::Check;
+use crate::error::InputError;
+
+/// How the field is sampled over the ego footprint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FootprintAggregation {
+    /// Log-sum-exp over the sample points.
+    SmoothMax,
+    /// Mean over the sample points.
+    Average,
+}
+
+/// The risk-aware MPC.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanParams {
+    /// Horizon steps N [-]. Default 50.
+    pub steps: usize,
+    /// Step [s]. Default 0.1 (5 s horizon).
+    pub dt: f64,
+    /// Weight alpha of the footprint risk per step [1/risk]. Default 0.02.
+    pub w_risk: f64,
+    /// Weight of the squared acceleration [s^4/m^2]. Default 0.05.
+    pub w_accel: f64,
+    /// Weight of the squared steering rate [s^2/rad^2]. Default 2.0.
+    pub w_steer_rate: f64,
+    /// Weight of the squared change of acceleration between steps [s^4/m^2]. Default 0.2.
+    pub w_jerk: f64,
+    /// Weight of the squared change of steering rate between steps [s^2/rad^2]. Default 5.0.
+    pub w_steer_rate_change: f64,
+    /// Route tracking: lateral offset of the footprint centre [1/m^2]. Default 0.5.
+    pub w_lateral: f64,
+    /// Route tracking: heading error [1/rad^2]. Default 2.0.
+    pub w_heading: f64,
+    /// Route tracking: deviation from the desired speed [s^2/m^2]. Default 0.3.
+    pub w_speed: f64,
+    /// Steering angle, to keep it centred [1/rad^2]. Default 1.0.
+    pub w_steer: f64,
+    /// Terminal weights are the tracking weights times this [-]. Default 5.0.
+    pub terminal_factor: f64,
+    /// Linear penalty on the speed and steering slack [per m/s or rad]. Default 200.
+    pub slack_linear: f64,
+    /// Quadratic penalty on the speed and steering slack [per unit^2]. Default 50.
+    pub slack_quadratic: f64,
+    /// Linear penalty on leaving the drivable corridor [per m]. Default 5000 (staying on the road
+    /// outweighs any risk the budget can price).
+    pub road_slack_linear: f64,
+    /// Quadratic penalty on leaving the drivable corridor [per m^2]. Default 5000.
+    pub road_slack_quadratic: f64,
+    /// Evaluate step k against the field k * dt into the prediction (each MAF starting where its
+    /// mode has brought the agent, each VRF moved along its velocity); false uses the paper's
+    /// field at the planning time for every step. Default true (our choice: a static field makes
+    /// the ego yield to where an agent was, not to where it will be).
+    pub time_indexed_field: bool,
+    /// Risk budget: the footprint risk of the agents' part of the field (MAF + VRF) of the agents
+    /// not more than one ego length behind it is kept at or below this, softly [risk]. Risk from
+    /// traffic behind stays in the cost but does not push the ego (it would otherwise speed away
+    /// from a follower). Default 60 (our choice: about a walking pedestrian's VRF 2 m ahead of it,
+    /// or a car's MAF a third of the way along a 9 m/s path).
+    pub risk_budget: f64,
+    /// Clearance kept between the ego's covering circles and the predicted agents' [m]. Default 0.3.
+    pub collision_margin: f64,
+    /// Agent modes at least this likely are kept out of (each agent's most likely mode always) [-].
+    /// Default 0.2.
+    pub collision_min_probability: f64,
+    /// Linear penalty on intruding into a predicted agent [per m]. Default 2e4.
+    pub collision_slack_linear: f64,
+    /// Quadratic penalty on intruding into a predicted agent [per m^2]. Default 2e4.
+    pub collision_slack_quadratic: f64,
+    /// Linear penalty on exceeding the risk budget [per risk unit]. Default 20.
+    pub risk_slack_linear: f64,
+    /// Quadratic penalty on exceeding the risk budget [per risk unit^2]. Default 0.5.
+    pub risk_slack_quadratic: f64,
+    /// Footprint sampling: points along the length [-]. Default 5.
+    pub footprint_samples_long: usize,
+    /// Footprint sampling: points across the width [-]. Default 3.
+    pub footprint_samples_lat: usize,
+    /// How the samples are combined. Default smooth_max.
+    pub footprint_aggregation: FootprintAggregation,
+    /// Sharpness of the smooth max [1/risk]. Default 0.5 (within ln(samples)/0.5 = 5.4 of the max).
+    pub smooth_max_sharpness: f64,
+    /// Margin kept from the drivable-area edge by the footprint centre's corridor, beyond half the
+    /// width [m]. Default 0.4 (covers the corners at heading errors up to about 10 degrees).
+    pub road_margin: f64,
+    /// Initial trust-region radius on acceleration [m/s^2]. Default 3.0.
+    pub trust_accel: f64,
+    /// Initial trust-region radius on steering rate [rad/s]. Default 0.4.
+    pub trust_steer_rate: f64,
+    /// A step is accepted when the actual cost decrease is at least this fraction of the
+    /// predicted one [-]. Default 0.1.
+    pub trust_accept: f64,
+    /// ... and the trust region grows when the fraction is at least this [-]. Default 0.75.
+    pub trust_expand: f64,
+    /// Growth factor of the trust region after a good step [-]. Default 2.0.
+    pub trust_growth: f64,
+    /// Shrink factor after a rejected step or a failed QP [-]. Default 0.5.
+    pub trust_shrink: f64,
+    /// The trust region grows to at most this multiple of its initial radius [-]. Default 4.0.
+    pub trust_max_factor: f64,
+    /// Below this multiple of its initial radius the trust region counts as collapsed [-]. Default 1e-4.
+    pub trust_min_factor: f64,
+    /// SCP iterations per cold plan [-]. Default 6.
+    pub max_iterations: usize,
+    /// SCP iterations when warm-started from the previous cycle, as in the closed loop [-]. Default 1
+    /// (a real-time iteration: one convexified step per cycle from the shifted previous plan).
+    pub max_iterations_warm: usize,
+    /// The SCP stops when the relative cost decrease falls below this [-]. Default 1e-2.
+    pub tolerance: f64,
+    /// ... or after this much wall-clock time [ms]; 0 disables it. Default 0 (a wall-clock budget
+    /// makes the result depend on the machine, so it is off unless hard real time is wanted).
+    pub time_budget_ms: f64,
+    /// Failed QPs tolerated (each shrinks the trust region) before the braking fallback [-]. Default 3.
+    pub max_failures: usize,
+    /// Interior-point iterations allowed per QP; a QP that needs more counts as failed [-]. Default 100.
+    pub qp_max_iterations: u32,
+    /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
+    pub fallback_decel: f64,
+}
+
+impl Default for PlanParams {
+    fn default() -> Self {
+        Self {
+            steps: 50,
+            dt: 0.1,
+            w_risk: 0.02,
+            w_accel: 0.05,
+            w_steer_rate: 2.0,
+            w_jerk: 0.2,
+            w_steer_rate_change: 5.0,
+            w_lateral: 0.5,
+            w_heading: 2.0,
+            w_speed: 0.3,
+            w_steer: 1.0,
+            terminal_factor: 5.0,
+            slack_linear: 200.0,
+            slack_quadratic: 50.0,
+            road_slack_linear: 5000.0,
+            road_slack_quadratic: 5000.0,
+            time_indexed_field: true,
+            risk_budget: 60.0,
+            collision_margin: 0.3,
+            collision_min_probability: 0.2,
+            collision_slack_linear: 2e4,
+            collision_slack_quadratic: 2e4,
+            risk_slack_linear: 20.0,
+            risk_slack_quadratic: 0.5,
+            footprint_samples_long: 5,
+            footprint_samples_lat: 3,
+            footprint_aggregation: FootprintAggregation::SmoothMax,
+            smooth_max_sharpness: 0.5,
+            road_margin: 0.4,
+            trust_accel: 3.0,
+            trust_steer_rate: 0.4,
+            trust_accept: 0.1,
+            trust_expand: 0.75,
+            trust_growth: 2.0,
+            trust_shrink: 0.5,
+            trust_max_factor: 4.0,
+            trust_min_factor: 1e-4,
+            max_iterations: 6,
+            max_iterations_warm: 1,
+            tolerance: 1e-2,
+            time_budget_ms: 0.0,
+            max_failures: 3,
+            qp_max_iterations: 100,
+            fallback_decel: 4.0,
+        }
+    }
+}
+
+/// Most horizon steps [-].
+pub const MAX_STEPS: usize = 400;
+/// Longest horizon steps * dt [s].
+pub const MAX_HORIZON: f64 = 30.0;
+
+impl PlanParams {
+    /// The horizon N * dt [s].
+    pub fn horizon(&self) -> f64 {
+        self.steps as f64 * self.dt
+    }
+
+    pub fn validate(&self, c: &Check) -> Result<(), InputError> {
+        c.count("steps", self.steps, 1, MAX_STEPS)?;
+        c.within("dt", self.dt, 0.01, 1.0, "a planning step [s]")?;
+        c.require(
+            self.horizon() <= MAX_HORIZON,
+            "steps",
+            &format!("expected a horizon steps * dt of at most {MAX_HORIZON} s, found {} s", self.horizon()),
+        )?;
+        let w = "a weight";
+        for (name, v) in [
+            ("w_risk", self.w_risk),
+            ("w_accel", self.w_accel),
+            ("w_steer_rate", self.w_steer_rate),
+            ("w_jerk", self.w_jerk),
+            ("w_steer_rate_change", self.w_steer_rate_change),
+            ("w_lateral", self.w_lateral),
+            ("w_heading", self.w_heading),
+            ("w_speed", self.w_speed),
+            ("w_steer", self.w_steer),
+            ("terminal_factor", self.terminal_factor),
+            ("risk_slack_linear", self.risk_slack_linear),
+            ("risk_slack_quadratic", self.risk_slack_quadratic),
+        ] {
+            c.within(name, v, 0.0, 1e9, w)?;
+        }
+        for (name, v) in [
+            ("slack_linear", self.slack_linear),
+            ("slack_quadratic", self.slack_quadratic),
+            ("road_slack_linear", self.road_slack_linear),
+            ("road_slack_quadratic", self.road_slack_quadratic),
+            ("collision_slack_linear", self.collision_slack_linear),
+            ("collision_slack_quadratic", self.collision_slack_quadratic),
+        ] {
+            c.within(name, v, 1e-12, 1e9, "a positive penalty")?;
+        }
+        c.within("risk_budget", self.risk_budget, 1e-9, 1e9, "a positive risk budget")?;
+        c.within("collision_margin", self.collision_margin, 0.0, 10.0, "a clearance [m]")?;
+        c.within("collision_min_probability", self.collision_min_probability, 0.0, 1.0, "a probability")?;
+        c.count("footprint_samples_long", self.footprint_samples_long, 1, 32)?;
+        c.count("footprint_samples_lat", self.footprint_samples_lat, 1, 32)?;
+        c.within("smooth_max_sharpness", self.smooth_max_sharpness, 1e-3, 100.0, "a sharpness [1/risk]")?;
+        c.within("road_margin", self.road_margin, 0.0, 5.0, "a margin [m]")?;
+        c.within("trust_accel", self.trust_accel, 1e-12, 100.0, "a trust radius [m/s^2]")?;
+        c.within("trust_steer_rate", self.trust_steer_rate, 1e-12, 10.0, "a trust radius [rad/s]")?;
+        c.within("trust_accept", self.trust_accept, 0.0, 0.99, "a ratio")?;
+        c.within("trust_expand", self.trust_expand, self.trust_accept, 1.0, "a ratio at least trust_accept")?;
+        c.within("trust_growth", self.trust_growth, 1.0, 100.0, "a factor")?;
+        c.within("trust_shrink", self.trust_shrink, 0.01, 0.99, "a factor")?;
+        c.within("trust_max_factor", self.trust_max_factor, 1.0, 1e6, "a factor")?;
+        c.within("trust_min_factor", self.trust_min_factor, 1e-12, 1.0, "a factor")?;
+        c.count("max_iterations", self.max_iterations, 1, 1000)?;
+        c.count("max_iterations_warm", self.max_iterations_warm, 1, 1000)?;
+        c.within("tolerance", self.tolerance, 0.0, 1.0, "a relative tolerance")?;
+        c.within("time_budget_ms", self.time_budget_ms, 0.0, 1e6, "a budget [ms]")?;
+        c.count("max_failures", self.max_failures, 1, 100)?;
+        c.count("qp_max_iterations", self.qp_max_iterations as usize, 1, 10_000)?;
+        c.within("fallback_decel", self.fallback_decel, 0.1, 30.0, "a deceleration [m/s^2]")
+    }
+}

@@ -1,0 +1,63 @@
+//! Limits of the ego vehicle (its size and wheelbase come from the scenario).
+
+use serde::{Deserialize, Serialize};
+
+use super::Check;
+use crate::error::InputError;
+
+/// Limits of the ego vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleParams {
+    /// Lowest speed [m/s]. Default 0 (no reversing).
+    pub min_speed: f64,
+    /// Highest speed [m/s]. Default 20.
+    pub max_speed: f64,
+    /// Lowest acceleration [m/s^2]. Default -6 (hard braking).
+    pub min_accel: f64,
+    /// Highest acceleration [m/s^2]. Default 2.5.
+    pub max_accel: f64,
+    /// Steering-angle bound [rad]. Default 0.6.
+    pub max_steer: f64,
+    /// Steering-rate bound [rad/s]. Default 0.6.
+    pub max_steer_rate: f64,
+    /// Lateral acceleration used to cap the desired speed on curves [m/s^2]. Default 2.5.
+    pub comfort_lat_accel: f64,
+    /// Lateral-acceleration limit of the plan, `v^2 tan(steer) / L` (soft, as the steering
+    /// bound) [m/s^2]. Default 4.0 (below nuPlan's comfort bound 4.89 and well inside tyre limits).
+    pub max_lat_accel: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            min_speed: 0.0,
+            max_speed: 20.0,
+            min_accel: -6.0,
+            max_accel: 2.5,
+            max_steer: 0.6,
+            max_steer_rate: 0.6,
+            comfort_lat_accel: 2.5,
+            max_lat_accel: 4.0,
+        }
+    }
+}
+
+impl VehicleParams {
+    pub fn validate(&self, c: &Check) -> Result<(), InputError> {
+        c.within("min_speed", self.min_speed, 0.0, 100.0, "a speed [m/s] (no reversing)")?;
+        c.within("max_speed", self.max_speed, 0.1, 100.0, "a speed [m/s]")?;
+        c.require(self.min_speed < self.max_speed, "min_speed", "expected min_speed < max_speed")?;
+        if self.min_accel >= 0.0 {
+            return Err(
+                c.error("min_accel", format!("expected a negative deceleration limit, found {}", self.min_accel))
+            );
+        }
+        c.within("min_accel", self.min_accel, -30.0, 0.0, "a deceleration limit [m/s^2]")?;
+        c.within("max_accel", self.max_accel, 0.01, 30.0, "an acceleration limit [m/s^2]")?;
+        c.within("max_steer", self.max_steer, 1e-3, 1.5, "a steering angle [rad]")?;
+        c.within("max_steer_rate", self.max_steer_rate, 1e-3, 10.0, "a steering rate [rad/s]")?;
+        c.within("comfort_lat_accel", self.comfort_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")?;
+        c.within("max_lat_accel", self.max_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")
+    }
+}

@@ -1,0 +1,251 @@
+//! Validation of a scenario document into a [`Scenario`]: agents and their tracks, the goal, the
+//! ego with its route (given, or routed to the goal on the lane graph).
+
+use std::collections::BTreeMap;
+
+use super::map::build_map;
+use super::raw::{points, positive, RawAgent, RawEgo, RawGoal, RawScenario};
+use crate::error::InputError;
+use crate::geometry::{heading, v2, Polygon, Polyline, Vec2};
+use crate::routing::{goal_station, route_reference, route_to_goal, straightest};
+use crate::scene::{default_size, Agent, AgentState, Ego, EgoState, Goal, GoalShape, Lane, Map, Scenario, Track};
+use crate::source::Source;
+
+pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputError> {
+    positive(src, "dt", raw.dt)?;
+    positive(src, "duration", raw.duration)?;
+    if raw.duration < raw.dt {
+        return Err(src.error("duration", "expected a duration of at least one time step dt"));
+    }
+    let map = build_map(&raw.map, src)?;
+    let mut agents = Vec::with_capacity(raw.agents.len());
+    let mut seen = BTreeMap::new();
+    for (i, a) in raw.agents.iter().enumerate() {
+        let path = format!("agents[{i}]");
+        if let Some(j) = seen.insert(a.id.clone(), i) {
+            return Err(src.error(&format!("{path}.id"), format!("duplicate agent id `{}` (also agents[{j}])", a.id)));
+        }
+        agents.push(build_agent(a, &path, src)?);
+    }
+    let ego = build_ego(&raw.ego, &map, src)?;
+    let logged_ego = match &raw.logged_ego {
+        Some(a) => Some(build_agent(a, "logged_ego", src)?),
+        None => None,
+    };
+    Ok(Scenario {
+        name: raw.name,
+        description: raw.description,
+        dt: raw.dt,
+        duration: raw.duration,
+        map,
+        agents,
+        ego,
+        logged_ego,
+        commonroad: raw.commonroad,
+    })
+}
+
+fn build_agent(a: &RawAgent, path: &str, src: &Source) -> Result<Agent, InputError> {
+    let (dl, dw) = default_size(a.class);
+    let length = positive(src, &format!("{path}.length"), a.length.unwrap_or(dl))?;
+    let width = positive(src, &format!("{path}.width"), a.width.unwrap_or(dw))?;
+    if a.track.is_empty() {
+        return Err(src.error(&format!("{path}.track"), "expected at least one state"));
+    }
+    for (k, w) in a.track.windows(2).enumerate() {
+        if w[1].t <= w[0].t {
+            return Err(src.error(
+                &format!("{path}.track[{}].t", k + 1),
+                format!("expected increasing timestamps, found {} after {}", w[1].t, w[0].t),
+            ));
+        }
+    }
+    let n = a.track.len();
+    let pos: Vec<Vec2> = a.track.iter().map(|s| v2(s.x, s.y)).collect();
+    // Finite-difference velocity at each keyframe (one-sided at the ends).
+    let fd_vel = |k: usize| -> Vec2 {
+        if n == 1 {
+            return Vec2::zeros();
+        }
+        let (i, j) = (k.saturating_sub(1), (k + 1).min(n - 1));
+        (pos[j] - pos[i]) / (a.track[j].t - a.track[i].t)
+    };
+    let mut states = Vec::with_capacity(n);
+    for (k, s) in a.track.iter().enumerate() {
+        let sp = format!("{path}.track[{k}]");
+        let fd = fd_vel(k);
+        let vel_given = match (s.vx, s.vy) {
+            (Some(vx), Some(vy)) => Some(v2(vx, vy)),
+            (None, None) => None,
+            _ => return Err(src.error(&sp, "expected both vx and vy, or neither")),
+        };
+        let motion = vel_given.unwrap_or(fd);
+        let yaw = match s.yaw {
+            Some(y) => y,
+            None if motion.norm() > 1e-6 => motion.y.atan2(motion.x),
+            None => {
+                return Err(src.error(
+                    &format!("{sp}.yaw"),
+                    "expected a yaw: the agent does not move here, so none can be derived",
+                ))
+            }
+        };
+        let v = match s.v {
+            Some(v) => v,
+            None => motion.dot(&heading(yaw)).max(0.0),
+        };
+        if v < 0.0 {
+            return Err(src.error(&format!("{sp}.v"), format!("expected a speed >= 0, found {v}")));
+        }
+        let vel = vel_given.unwrap_or(heading(yaw) * v);
+        states.push(AgentState { t: s.t, pos: pos[k], yaw, v, vel, acc: s.a.unwrap_or(f64::NAN) });
+    }
+    // Derive missing accelerations from the speeds.
+    for k in 0..n {
+        if states[k].acc.is_nan() {
+            states[k].acc = if n == 1 {
+                0.0
+            } else {
+                let (i, j) = (k.saturating_sub(1), (k + 1).min(n - 1));
+                (states[j].v - states[i].v) / (states[j].t - states[i].t)
+            };
+        }
+    }
+    Ok(Agent { id: a.id.clone(), class: a.class, length, width, track: Track { states } })
+}
+
+fn window(src: &Source, path: &str, w: Option<[f64; 2]>) -> Result<Option<[f64; 2]>, InputError> {
+    match w {
+        Some([a, b]) if a > b => Err(src.error(path, format!("expected [min, max] with min <= max, found [{a}, {b}]"))),
+        _ => Ok(w),
+    }
+}
+
+pub(crate) fn build_goal(g: &RawGoal, map: &Map, src: &Source) -> Result<Goal, InputError> {
+    let mut shapes = Vec::new();
+    match (g.x, g.y, g.radius) {
+        (Some(x), Some(y), Some(r)) => {
+            shapes.push(GoalShape::Circle { center: v2(x, y), radius: positive(src, "ego.goal.radius", r)? })
+        }
+        (None, None, None) => {}
+        _ => return Err(src.error("ego.goal", "expected x, y and radius together for a circular goal")),
+    }
+    for (k, pts) in g.polygons.iter().enumerate() {
+        let poly = Polygon::new(points(pts));
+        if pts.len() < 3 || poly.area() < 1e-9 {
+            return Err(src.error(
+                &format!("ego.goal.polygons[{k}]"),
+                "expected a polygon of at least 3 points enclosing an area",
+            ));
+        }
+        shapes.push(GoalShape::Polygon(poly));
+    }
+    let mut lanes = Vec::new();
+    for (k, id) in g.lanes.iter().enumerate() {
+        let i = map
+            .lane_index(id)
+            .ok_or_else(|| src.error(&format!("ego.goal.lanes[{k}]"), format!("unknown lane id `{id}`")))?;
+        lanes.push(i);
+        shapes.push(GoalShape::Polygon(map.lanes[i].polygon.clone()));
+    }
+    if shapes.is_empty() && g.time.is_none() && g.speed.is_none() && g.yaw.is_none() {
+        return Err(
+            src.error("ego.goal", "expected a place (x/y/radius, polygons or lanes) or a time, speed or yaw window")
+        );
+    }
+    Ok(Goal {
+        shapes,
+        lanes,
+        time: window(src, "ego.goal.time", g.time)?,
+        speed: window(src, "ego.goal.speed", g.speed)?,
+        yaw: window(src, "ego.goal.yaw", g.yaw)?,
+    })
+}
+
+fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
+    for (name, v) in [("ego.length", e.length), ("ego.width", e.width), ("ego.wheelbase", e.wheelbase)] {
+        positive(src, name, v)?;
+    }
+    if e.wheelbase > e.length {
+        return Err(src.error("ego.wheelbase", "expected a wheelbase no longer than the vehicle"));
+    }
+    if e.v < 0.0 {
+        return Err(src.error("ego.v", format!("expected a speed >= 0, found {}", e.v)));
+    }
+    positive(src, "ego.desired_speed", e.desired_speed)?;
+    let rear_offset = match e.rear_axle_offset {
+        Some(b) if !(0.0..=e.length / 2.0).contains(&b) => {
+            return Err(src.error(
+                "ego.rear_axle_offset",
+                format!("expected a distance from the centre to the rear axle in [0, length/2], found {b}"),
+            ))
+        }
+        Some(b) => b,
+        None => e.wheelbase / 2.0,
+    };
+    let max_steer = e.max_steer.map(|v| positive(src, "ego.max_steer", v)).transpose()?;
+    let max_steer_rate = e.max_steer_rate.map(|v| positive(src, "ego.max_steer_rate", v)).transpose()?;
+    let state = EgoState { x: e.x, y: e.y, yaw: e.yaw, v: e.v, steer: e.steer };
+    let goal = e.goal.as_ref().map(|g| build_goal(g, map, src)).transpose()?;
+    let pos = state.pos();
+    let ego = |route: Vec<usize>, reference: Polyline, goal: Option<Goal>, goal_station: Option<f64>| Ego {
+        state,
+        length: e.length,
+        width: e.width,
+        wheelbase: e.wheelbase,
+        rear_offset,
+        max_steer,
+        max_steer_rate,
+        desired_speed: e.desired_speed,
+        route,
+        reference,
+        goal,
+        goal_station,
+    };
+    if map.lanes.is_empty() {
+        if e.route.as_ref().is_some_and(|r| !r.is_empty()) {
+            return Err(src.error("ego.route", "a route needs map lanes"));
+        }
+        let end = goal.as_ref().map(|g| g.center()).unwrap_or(pos + heading(e.yaw) * 500.0);
+        let reference =
+            Polyline::new([pos, end]).ok_or_else(|| src.error("ego.goal", "the goal is at the ego's position"))?;
+        return Ok(ego(vec![], reference, goal, None));
+    }
+    let route = if let Some(ids) = &e.route {
+        if ids.is_empty() {
+            return Err(src.error("ego.route", "expected at least one lane id"));
+        }
+        let mut route = Vec::new();
+        for (k, id) in ids.iter().enumerate() {
+            let i = map
+                .lane_index(id)
+                .ok_or_else(|| src.error(&format!("ego.route[{k}]"), format!("unknown lane id `{id}`")))?;
+            if let Some(&prev) = route.last() {
+                let l: &Lane = &map.lanes[prev];
+                let linked = l.successors.contains(&i)
+                    || [l.left, l.right].iter().flatten().any(|n| n.lane == i && n.same_direction);
+                if !linked {
+                    return Err(src.error(
+                        &format!("ego.route[{k}]"),
+                        format!("lane `{id}` is neither a successor nor a same-direction neighbour of `{}`", l.id),
+                    ));
+                }
+            }
+            route.push(i);
+        }
+        route
+    } else {
+        let start = map
+            .match_lane(pos, e.yaw)
+            .ok_or_else(|| src.error("ego", "the ego is on no lane aligned with its heading; give ego.route"))?;
+        match &goal {
+            Some(g) => route_to_goal(map, start, g).ok_or_else(|| {
+                src.error("ego.goal", "the goal is not reachable from the ego's lane along the lane graph")
+            })?,
+            None => straightest(map, start, 300.0),
+        }
+    };
+    let reference = route_reference(map, &route, pos);
+    let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, g));
+    Ok(ego(route, reference, goal, station))
+}

@@ -1,0 +1,67 @@
+//! The road map: lanes with their graph links and neighbours, the drivable area, crosswalks.
+
+use crate::geometry::{wrap_angle, Polygon, Polyline, Vec2};
+
+/// A lateral neighbour of a lane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Neighbour {
+    pub lane: usize,
+    pub same_direction: bool,
+}
+
+/// A lane: centerline in driving direction, width, polygon and graph links (indices into `Map::lanes`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lane {
+    pub id: String,
+    pub centerline: Polyline,
+    /// Mean width [m].
+    pub width: f64,
+    pub polygon: Polygon,
+    pub successors: Vec<usize>,
+    pub predecessors: Vec<usize>,
+    pub left: Option<Neighbour>,
+    pub right: Option<Neighbour>,
+}
+
+/// The road map.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Map {
+    pub lanes: Vec<Lane>,
+    /// Extra drivable polygons beyond the lanes (the drivable area is the union of both).
+    pub drivable_extra: Vec<Polygon>,
+    pub crosswalks: Vec<Polygon>,
+}
+
+impl Map {
+    pub fn lane_index(&self, id: &str) -> Option<usize> {
+        self.lanes.iter().position(|l| l.id == id)
+    }
+
+    /// All polygons whose union is the drivable area.
+    pub fn drivable_polygons(&self) -> impl Iterator<Item = &Polygon> {
+        self.lanes.iter().map(|l| &l.polygon).chain(self.drivable_extra.iter())
+    }
+
+    pub fn is_drivable(&self, p: Vec2) -> bool {
+        self.drivable_polygons().any(|poly| poly.contains(p))
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.lanes.is_empty() && self.drivable_extra.is_empty()
+    }
+
+    /// The lane best matching a pose: inside its polygon (or nearest), heading aligned.
+    pub fn match_lane(&self, p: Vec2, yaw: f64) -> Option<usize> {
+        self.lanes
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| {
+                let pr = l.centerline.project(p);
+                let dyaw = wrap_angle(l.centerline.heading_at(pr.s) - yaw).abs();
+                let inside = pr.d.abs() <= l.width / 2.0 + 0.5;
+                (inside && dyaw < 1.0).then_some((i, pr.d.abs() + 2.0 * dyaw))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+}
