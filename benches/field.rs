@@ -54,7 +54,7 @@ fn benches(c: &mut Criterion) {
 
     // At the ego, where the planner samples the field: 41 of the 120 modes reach this point.
     s.field.prepare_point_queries();
-    let ego_pos = s.scenario.ego.state.pos();
+    let ego_pos = s.scenario.ego.start_centre();
     c.bench_function("field_point_gradient", |b| b.iter(|| black_box(s.field.value_grad(black_box(ego_pos)))));
     // The centre of the intersection, the worst case: 81 modes and most lane terms overlap.
     let centre = v2(0.5, -1.0);

@@ -6,39 +6,29 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
 use planner::config::Config;
-use planner::plan::model::Input;
-use planner::plan::qp::QpSolver;
-use planner::plan::setup::Setup;
-use planner::plan::{plan, Problem};
+use planner::plan::model::{to_state, vehicle_state, Input};
+use planner::plan::{Perception, Planner, Snapshot};
 
 fn benches(c: &mut Criterion) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/intersection_left_turn.toml");
     let sc = planner::io::scenario::load(std::path::Path::new(path)).expect("bench scenario");
-    let setup = Setup::new(sc, Config::default());
-    let p0 = setup.problem();
-    let mut solver = QpSolver::new(setup.cfg.plan.qp_max_iterations);
+    let cfg = Config::default();
+    let perception = Perception::observe(&sc, &sc.agents, 0.0, &cfg, None);
+    let mut planner = Planner::new(&sc.ego, &sc.map, &cfg);
     // The previous cycle: plan, apply the first input, step the ego.
-    let first = plan(&p0, None, &mut solver);
-    let u0 = Input::new(first.inputs[0][0], first.inputs[0][1]);
-    let p1 = Problem { x0: p0.model.step(&p0.x0, &u0, setup.cfg.plan.dt), u_prev: u0, ..setup.problem() };
-    let warm = first.shifted_inputs();
-    let mut ipm = solver.ipm_iterations;
-    let mut solves = vec![];
-    let mut iters = vec![];
-    for _ in 0..20 {
-        let cycle = plan(&p1, Some(&warm), &mut solver);
-        solves.push(cycle.qp_solves);
-        iters.push(solver.ipm_iterations - ipm);
-        ipm = solver.ipm_iterations;
-    }
+    let snap0 = Snapshot { t: 0.0, state: sc.ego.start, u_prev: Input::zeros(), perception: &perception };
+    let first = planner.plan(&snap0, None);
+    let u0 = first.model_inputs()[0];
+    let x1 = planner.model().step(&to_state(&sc.ego.start), &u0, cfg.plan.dt);
+    let snap1 = Snapshot { t: 0.0, state: vehicle_state(&x1), u_prev: u0, perception: &perception };
+    let inputs = first.model_inputs();
+    let warm: Vec<Input> = (1..=inputs.len()).map(|k| inputs[k.min(inputs.len() - 1)]).collect();
+    let mut solves: Vec<usize> = (0..20).map(|_| planner.plan(&snap1, Some(&warm)).qp_solves).collect();
     solves.sort();
-    iters.sort();
-    eprintln!("warm-started cycle: median {} QP solves, median {} interior-point iterations", solves[10], iters[10]);
-    c.bench_function("mpc_cycle_n50", |b| b.iter(|| black_box(plan(&p1, Some(&warm), &mut solver))));
+    eprintln!("warm-started cycle: median {} QP solves", solves[10]);
+    c.bench_function("mpc_cycle_n50", |b| b.iter(|| black_box(planner.plan(&snap1, Some(&warm)))));
 
     // The whole closed-loop replay of the same scenario (9 s of simulated time, 90 replans).
-    let sc = planner::io::scenario::load(std::path::Path::new(path)).expect("bench scenario");
-    let cfg = Config::default();
     let mut group = c.benchmark_group("replay");
     group.sample_size(10);
     group.bench_function("replay_intersection_9s", |b| {

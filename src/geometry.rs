@@ -90,6 +90,9 @@ pub struct Projection {
     pub segment: usize,
     /// Foot point.
     pub foot: Vec2,
+    /// Whether the foot lies strictly inside its segment (not clamped to a vertex), where the
+    /// station moves with the point along the segment's direction.
+    pub interior: bool,
 }
 
 impl Polyline {
@@ -173,7 +176,7 @@ impl Polyline {
         let ab = self.points[i + 1] - a;
         let foot = a + ab * t;
         let d = cross(ab.normalize(), p - a);
-        Projection { s: self.s[i] + t * (self.s[i + 1] - self.s[i]), d, segment: i, foot }
+        Projection { s: self.s[i] + t * (self.s[i + 1] - self.s[i]), d, segment: i, foot, interior: t > 0.0 && t < 1.0 }
     }
 
     /// The polyline shifted sideways by `offset` (left positive), with mitred joints.

@@ -62,8 +62,6 @@ struct FieldReport {
     extent: [f64; 4],
     components: ComponentStats,
     agents: Vec<AgentSummary>,
-    /// Wall-clock times (the only non-deterministic fields).
-    timing: Timing,
 }
 
 pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
@@ -84,7 +82,7 @@ pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
     let ego = &scenario.ego;
     let field = Field::of_scenario(&scenario, &scenario.agents, &predictions, &cfg);
     let t_build = Instant::now();
-    let grid = Grid::centred(ego.state.pos(), cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution);
+    let grid = Grid::centred(ego.start_centre(), cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution);
     let mut layers = Layers::new(grid);
     field.rasterize(&mut layers, &mut Scratch::default());
     let t_raster = Instant::now();
@@ -118,14 +116,15 @@ pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
                 component: if f.is_vrf() { "vrf" } else { "maf" },
             })
             .collect(),
-        timing: Timing {
-            predict_ms: ms(t_start, t_pred),
-            build_ms: ms(t_pred, t_build),
-            rasterize_ms: ms(t_build, t_raster),
-            total_ms: ms(t_start, t_raster),
-        },
     };
     super::write(&a.out.join("field.json"), &serde_json::to_string_pretty(&report)?)?;
+    let timing = Timing {
+        predict_ms: ms(t_start, t_pred),
+        build_ms: ms(t_pred, t_build),
+        rasterize_ms: ms(t_build, t_raster),
+        total_ms: ms(t_start, t_raster),
+    };
+    super::write(&a.out.join("timing.json"), &serde_json::to_string_pretty(&timing)?)?;
     println!("wrote {} and {}", a.out.join("field.svg").display(), a.out.join("field.json").display());
     Ok(())
 }

@@ -86,10 +86,22 @@ pub fn load_scenario(path: &Path, cfg: &Config) -> Result<planner::scene::Scenar
     Ok(scenario)
 }
 
-/// Runs `job(i)` for every `i < n` on all cores and returns the results in order. On a terminal
-/// a progress bar on stderr is redrawn every `every` finished jobs, followed by `label(i)` of the
-/// job that just finished (when not empty).
+/// Runs `job(i)` for every `i < n` on all cores and returns the results in order (see
+/// [`parallel_with`]).
 pub fn parallel<T: Send>(
+    n: usize,
+    every: usize,
+    label: impl Fn(usize) -> String + Sync,
+    job: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
+    parallel_with(None, n, every, label, job)
+}
+
+/// Runs `job(i)` for every `i < n` on `threads` threads (all cores when None) and returns the
+/// results in order. On a terminal a progress bar on stderr is redrawn every `every` finished
+/// jobs, followed by `label(i)` of the job that just finished (when not empty).
+pub fn parallel_with<T: Send>(
+    threads: Option<usize>,
     n: usize,
     every: usize,
     label: impl Fn(usize) -> String + Sync,
@@ -99,7 +111,8 @@ pub fn parallel<T: Send>(
     let done = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
     let tty = std::io::stderr().is_terminal();
-    let threads = std::thread::available_parallelism().map_or(1, |c| c.get()).min(n.max(1));
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get())).clamp(1, n.max(1));
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {

@@ -1,5 +1,6 @@
-//! `planner [plan] --scenario S --out DIR`: predict, build the field, plan one trajectory with
-//! the risk-aware MPC, write `plan.json` and `plan.svg` (and the problem, on request).
+//! `planner [plan] --scenario S --out DIR`: perceive the scene at time 0, plan one trajectory with
+//! the risk-aware MPC, write `plan.json`, `plan.svg` and `timing.json` (and the problem, on
+//! request). With `--score-inputs FILE` it scores given inputs with the planner's own objective.
 
 use std::path::{Path, PathBuf};
 
@@ -7,11 +8,12 @@ use clap::Args;
 use serde::Serialize;
 
 use planner::field::{Grid, Layers, Scratch};
+use planner::plan::model::Input;
+use planner::plan::planner::Score;
 use planner::plan::profile::RouteProfile;
-use planner::plan::qp::QpSolver;
-use planner::plan::setup::Setup;
-use planner::plan::{plan, Plan};
+use planner::plan::{Perception, Plan, Planner, Snapshot, SpeedTarget};
 use planner::scene::Scenario;
+use planner::InputError;
 
 /// The scenario planned when none is given.
 pub const DEFAULT_SCENARIO: (&str, &str) =
@@ -31,6 +33,10 @@ pub struct PlanArgs {
     /// Also write the planning problem (state, route, weights, bounds, field grid) as JSON.
     #[arg(long)]
     pub dump_problem: Option<PathBuf>,
+    /// Instead of planning, score these inputs (JSON: `[[accel, steer_rate], ...]`, or an object
+    /// with such an `inputs` array, like plan.json) with the planner's objective: DIR/score.json.
+    #[arg(long)]
+    pub score_inputs: Option<PathBuf>,
 }
 
 pub fn load_scenario(path: Option<&Path>, cfg: &planner::Config) -> anyhow::Result<Scenario> {
@@ -55,6 +61,7 @@ struct DumpedProblem<'a> {
     route: Vec<[f64; 2]>,
     route_profile: &'a RouteProfile,
     weights: &'a planner::config::PlanParams,
+    /// The planner's limits (the config's, tightened by the vehicle's own).
     bounds: &'a planner::config::VehicleParams,
     /// The risk field on the ego-centred grid, row-major from the lower-left corner.
     field_grid: Grid,
@@ -64,52 +71,74 @@ struct DumpedProblem<'a> {
 pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
     let scenario = load_scenario(a.scenario.as_deref(), &cfg)?;
-    let setup = Setup::new(scenario, cfg);
-    let problem = setup.problem();
-    let mut solver = QpSolver::new(setup.cfg.plan.qp_max_iterations);
-    let result = plan(&problem, None, &mut solver);
+    let perception = Perception::observe(&scenario, &scenario.agents, 0.0, &cfg, None);
+    let mut planner = Planner::new(&scenario.ego, &scenario.map, &cfg);
+    let snap = Snapshot { t: 0.0, state: scenario.ego.start, u_prev: Input::zeros(), perception: &perception };
     super::ensure_dir(&a.out)?;
-    let grid = Grid::centred(
-        setup.scenario.ego.state.pos(),
-        setup.cfg.grid.size_x,
-        setup.cfg.grid.size_y,
-        setup.cfg.grid.resolution,
-    );
+    if let Some(path) = &a.score_inputs {
+        let inputs = read_inputs(path, cfg.plan.steps)?;
+        let score = planner.score(&snap, &inputs);
+        super::write(&a.out.join("score.json"), &serde_json::to_string_pretty(&ScoreReport::new(&scenario, &score))?)?;
+        println!(
+            "{}: cost {:.4} (risk {:.4}, effort {:.4}, smoothness {:.4}, tracking {:.4}, terminal {:.4}, slack {:.4})",
+            scenario.name,
+            score.plan.cost.total,
+            score.plan.cost.risk,
+            score.plan.cost.effort,
+            score.plan.cost.smoothness,
+            score.plan.cost.tracking,
+            score.plan.cost.terminal,
+            score.plan.cost.slack
+        );
+        println!("wrote {}", a.out.join("score.json").display());
+        return Ok(());
+    }
+    let result = planner.plan(&snap, None);
+    let grid = Grid::centred(scenario.ego.start_centre(), cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution);
     let mut layers = Layers::new(grid);
-    setup.field.rasterize(&mut layers, &mut Scratch::default());
+    perception.field.rasterize(&mut layers, &mut Scratch::default());
     if let Some(path) = &a.dump_problem {
-        let x0 = problem.x0;
+        let problem = planner.problem(&snap);
+        let (x0, fp) = (problem.x0, planner.footprint());
         let dump = DumpedProblem {
             initial_state: [x0[0], x0[1], x0[2], x0[3], x0[4]],
             previous_input: [problem.u_prev[0], problem.u_prev[1]],
             wheelbase: problem.model.wheelbase,
-            footprint: [setup.footprint.length, setup.footprint.width, setup.footprint.center_offset],
-            footprint_samples: setup.footprint.samples.iter().map(|p| [p.x, p.y]).collect(),
+            footprint: [fp.length, fp.width, fp.center_offset],
+            footprint_samples: fp.samples.iter().map(|p| [p.x, p.y]).collect(),
             desired_speed: problem.desired_speed,
-            route: setup.scenario.ego.reference.points().iter().map(|p| [p.x, p.y]).collect(),
-            route_profile: &setup.route,
-            weights: &setup.cfg.plan,
-            bounds: &setup.cfg.vehicle,
+            route: scenario.ego.reference.points().iter().map(|p| [p.x, p.y]).collect(),
+            route_profile: planner.profile(),
+            weights: planner.params(),
+            bounds: planner.vehicle(),
             field_grid: grid,
             field: layers.total.clone(),
         };
         super::write(path, &serde_json::to_string(&dump)?)?;
     }
-    let baseline = plan_baseline(&setup);
+    let baseline = {
+        let problem = planner.problem(&snap);
+        let inputs = problem.follow_route(SpeedTarget::Desired);
+        planner.score(&snap, &inputs).plan.agent_peak_risk.iter().copied().fold(0.0, f64::max)
+    };
     let svg = planner::plot::plan::render(
-        &setup.scenario,
-        &setup.predictions,
+        &scenario,
+        &perception.predictions,
         &layers,
-        &setup.footprint,
+        planner.footprint(),
         &result,
-        setup.cfg.plan.dt,
+        cfg.plan.dt,
     )?;
     super::write(&a.out.join("plan.svg"), &svg)?;
-    let report = PlanReport { scenario: &setup.scenario.name, plan: &result, baseline_agent_peak_risk: baseline };
+    let report = PlanReport { scenario: &scenario.name, plan: &result, baseline_agent_peak_risk: baseline };
     super::write(&a.out.join("plan.json"), &serde_json::to_string_pretty(&report)?)?;
+    super::write(
+        &a.out.join("timing.json"),
+        &serde_json::to_string_pretty(&PlanTiming { solve_ms: result.solve_ms })?,
+    )?;
     println!(
         "{}: {:?} after {} SCP iterations ({} QP solves) in {:.1} ms; peak agents' footprint risk {:.1} (route follower: {:.1})",
-        setup.scenario.name,
+        scenario.name,
         result.status,
         result.iterations,
         result.qp_solves,
@@ -130,9 +159,71 @@ struct PlanReport<'a> {
     baseline_agent_peak_risk: f64,
 }
 
-/// Peak agents' footprint risk of the route follower at the desired speed.
-pub fn plan_baseline(setup: &Setup) -> f64 {
-    let problem = setup.problem();
-    let baseline = problem.assess(problem.follow_route(planner::plan::SpeedTarget::Desired));
-    baseline.agent_peak_risk.iter().copied().fold(0.0, f64::max)
+/// Wall-clock time of the plan: kept out of plan.json, which is the same for the same input.
+#[derive(Serialize)]
+struct PlanTiming {
+    solve_ms: f64,
+}
+
+#[derive(Serialize)]
+struct ScoreReport<'a> {
+    scenario: &'a str,
+    /// The objective, term by term, exactly as the SCP minimises it.
+    cost: &'a planner::plan::terms::CostBreakdown,
+    /// Largest violation of each soft constraint over the horizon (0 = satisfied) [m/s, rad, m,
+    /// risk, m] and the steps that violate it.
+    violations: std::collections::BTreeMap<&'static str, Violation>,
+    /// Whether an input lay outside its hard bounds (such inputs are clamped before scoring).
+    inputs_clamped: bool,
+    #[serde(flatten)]
+    plan: &'a Plan,
+}
+
+#[derive(Serialize)]
+struct Violation {
+    max: f64,
+    steps: usize,
+}
+
+impl<'a> ScoreReport<'a> {
+    fn new(scenario: &'a Scenario, s: &'a Score) -> ScoreReport<'a> {
+        let violations = s
+            .violations
+            .iter()
+            .map(|(kind, per_step)| {
+                let max = per_step.iter().copied().fold(0.0, f64::max);
+                (kind.name(), Violation { max, steps: per_step.iter().filter(|v| **v > 0.0).count() })
+            })
+            .collect();
+        ScoreReport {
+            scenario: &scenario.name,
+            cost: &s.plan.cost,
+            violations,
+            inputs_clamped: s.clamped,
+            plan: &s.plan,
+        }
+    }
+}
+
+/// Reads an input sequence of `n` steps.
+fn read_inputs(path: &Path, n: usize) -> Result<Vec<Input>, InputError> {
+    let file = path.display().to_string();
+    let text =
+        std::fs::read_to_string(path).map_err(|e| InputError::new(&file, "", format!("cannot read file: {e}")))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| InputError::new(&file, "", format!("malformed JSON: {e}")))?;
+    let (field, list) = match &value {
+        serde_json::Value::Object(o) => ("inputs", o.get("inputs").cloned().unwrap_or(serde_json::Value::Null)),
+        other => ("", other.clone()),
+    };
+    let pairs: Vec<[f64; 2]> = serde_json::from_value(list).map_err(|_| {
+        InputError::new(&file, field, "expected an array of [acceleration, steering rate] pairs of numbers")
+    })?;
+    if pairs.len() != n {
+        return Err(InputError::new(&file, field, format!("expected {n} inputs (plan.steps), found {}", pairs.len())));
+    }
+    if let Some(k) = pairs.iter().position(|p| !p[0].is_finite() || !p[1].is_finite()) {
+        return Err(InputError::new(&file, format!("{field}[{k}]"), "expected finite numbers"));
+    }
+    Ok(pairs.iter().map(|p| Input::new(p[0], p[1])).collect())
 }

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use clap::Args;
 use serde::Serialize;
 
-use planner::field::{Field, Grid, Layers, Scratch};
-use planner::predict::predict_all;
+use planner::field::{Grid, Layers, Scratch};
+use planner::plan::Perception;
 use planner::risk::scene::{identify, FrameRisk};
 use planner::sim::{replay, ReplayOptions};
 
@@ -41,7 +41,8 @@ pub fn run(a: &RiskArgs) -> anyhow::Result<()> {
         )
         .into());
     }
-    let (_, trace) = replay(&scenario, &cfg, &ReplayOptions::default(), &a.scenario.display().to_string())?;
+    let opts = ReplayOptions { keep_perceptions: true, ..ReplayOptions::default() };
+    let (_, trace) = replay(&scenario, &cfg, &opts, &a.scenario.display().to_string())?;
     let frames = identify(&scenario, &cfg, &trace);
     super::ensure_dir(&a.out)?;
     let file = RiskFile { scenario: &scenario.name, threshold: cfg.risk.threshold, frames: &frames };
@@ -53,15 +54,16 @@ pub fn run(a: &RiskArgs) -> anyhow::Result<()> {
             m(&frames[x]).total_cmp(&m(&frames[y])).then(y.cmp(&x))
         })
         .unwrap_or(0);
-    let s = &trace.steps[k];
-    let preds = predict_all(&scenario.map, &scenario.agents, s.t, &cfg.prediction, None);
-    let field = Field::of_scenario(&scenario, &scenario.agents, &preds, &cfg);
-    let mut layers = Layers::new(Grid::centred(
-        planner::geometry::v2(s.x, s.y),
-        cfg.grid.size_x,
-        cfg.grid.size_y,
-        cfg.grid.resolution,
-    ));
+    let fresh;
+    let perception = match trace.perception_at(k) {
+        Some(p) => p,
+        None => {
+            fresh = Perception::observe(&scenario, &scenario.agents, trace.steps[k].t, &cfg, None);
+            &fresh
+        }
+    };
+    let field = &perception.field;
+    let mut layers = Layers::new(Grid::centred(trace.centre(k), cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution));
     field.rasterize(&mut layers, &mut Scratch::default());
     super::write(
         &a.out.join("risk.svg"),

@@ -8,7 +8,9 @@ use super::raw::{points, positive, RawAgent, RawEgo, RawGoal, RawScenario};
 use crate::error::InputError;
 use crate::geometry::{heading, v2, Polygon, Polyline, Vec2};
 use crate::routing::{goal_station, route_reference, route_to_goal, straightest};
-use crate::scene::{default_size, Agent, AgentState, Ego, EgoState, Goal, GoalShape, Lane, Map, Scenario, Track};
+use crate::scene::{
+    default_size, Agent, AgentState, Body, Ego, Goal, GoalShape, Lane, Map, Pose, Scenario, Track, VehicleState,
+};
 use crate::source::Source;
 
 pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputError> {
@@ -185,15 +187,14 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
     };
     let max_steer = e.max_steer.map(|v| positive(src, "ego.max_steer", v)).transpose()?;
     let max_steer_rate = e.max_steer_rate.map(|v| positive(src, "ego.max_steer_rate", v)).transpose()?;
-    let state = EgoState { x: e.x, y: e.y, yaw: e.yaw, v: e.v, steer: e.steer };
+    let body = Body { length: e.length, width: e.width, wheelbase: e.wheelbase, rear_offset };
+    // The file gives the footprint centre; the scene keeps the rear axle, the model's reference point.
+    let pos = v2(e.x, e.y);
+    let start = VehicleState { pose: Pose::of_centre(pos, e.yaw, &body), v: e.v, steer: e.steer };
     let goal = e.goal.as_ref().map(|g| build_goal(g, map, src)).transpose()?;
-    let pos = state.pos();
     let ego = |route: Vec<usize>, reference: Polyline, goal: Option<Goal>, goal_station: Option<f64>| Ego {
-        state,
-        length: e.length,
-        width: e.width,
-        wheelbase: e.wheelbase,
-        rear_offset,
+        start,
+        body,
         max_steer,
         max_steer_rate,
         desired_speed: e.desired_speed,

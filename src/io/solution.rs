@@ -8,11 +8,14 @@
 
 use crate::config::CommonRoadParams;
 use crate::error::InputError;
-use crate::scene::Scenario;
-use crate::sim::StepLog;
+use crate::scene::{Scenario, VehicleState};
 
-/// The solution XML of a driven trajectory (`steps` at the scenario's dt from time 0).
-pub fn write(scenario: &Scenario, steps: &[StepLog], params: &CommonRoadParams) -> Result<String, InputError> {
+/// The solution XML of a driven trajectory: `(t, state)` at the scenario's steps from time 0.
+pub fn write(
+    scenario: &Scenario,
+    states: &[(f64, VehicleState)],
+    params: &CommonRoadParams,
+) -> Result<String, InputError> {
     let Some(info) = &scenario.commonroad else {
         return Err(InputError::new(
             scenario.name.as_str(),
@@ -29,12 +32,14 @@ pub fn write(scenario: &Scenario, steps: &[StepLog], params: &CommonRoadParams) 
         escape(&info.version)
     ));
     s.push_str(&format!("  <ksTrajectory planningProblem=\"{}\">\n", info.planning_problem_id));
-    for st in steps {
-        let k = info.initial_time_step + (st.t / scenario.dt).round() as i64;
+    let body = &scenario.ego.body;
+    for (t, st) in states {
+        let k = info.initial_time_step + (t / scenario.dt).round() as i64;
+        let c = st.pose.centre(body);
         s.push_str(&format!(
             "    <ksState>\n      <x>{}</x>\n      <y>{}</y>\n      <steeringAngle>{}</steeringAngle>\n      \
              <velocity>{}</velocity>\n      <orientation>{}</orientation>\n      <time>{k}</time>\n    </ksState>\n",
-            st.x, st.y, st.steer, st.v, st.yaw
+            c.x, c.y, st.steer, st.v, st.pose.yaw
         ));
     }
     s.push_str("  </ksTrajectory>\n</CommonRoadSolution>\n");

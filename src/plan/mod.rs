@@ -5,15 +5,33 @@
 //! - [`model`]: the bicycle, RK4 discretisation, exact Jacobians.
 //! - [`footprint`]: the field over the ego footprint, with gradient and PSD curvature.
 //! - [`profile`]: drivable extents and speed caps along the route.
-//! - [`qp`]: the QP layout and the persistent clarabel solver.
-//! - [`scp`]: the SCP loop, its acceptance test and the braking fallback.
+//! - [`obstacles`]: the predicted agents' keep-out circles.
+//! - [`snapshot`]: what the ego perceives at a planning instant.
+//! - [`problem`]: one planning problem; [`trajectory`]: a trajectory on it, with its cost.
+//! - [`terms`]: the cost terms, each with its value and its QP model.
+//! - [`layout`], [`qp`], [`clarabel`]: the QP's variables, its assembly and its solver.
+//! - [`trust`], [`guess`], [`scp`]: trust region, initial guesses and the SCP loop.
+//! - [`planner`]: the planner that owns all of it; [`speed`]: the speed it aims for.
 
+pub mod clarabel;
 pub mod footprint;
+pub mod guess;
+pub mod layout;
 pub mod model;
 pub mod obstacles;
+pub mod planner;
+pub mod problem;
 pub mod profile;
 pub mod qp;
 pub mod scp;
-pub mod setup;
+pub mod snapshot;
+pub mod speed;
+pub mod terms;
+pub mod trajectory;
+pub mod trust;
 
-pub use scp::{plan, Plan, PlanStatus, Problem, SpeedTarget};
+pub use guess::SpeedTarget;
+pub use planner::Planner;
+pub use problem::Problem;
+pub use scp::{Plan, PlanStatus};
+pub use snapshot::{Perception, Snapshot};

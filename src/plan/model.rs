@@ -4,6 +4,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::geometry::Vec2;
+use crate::scene::{Pose, VehicleState};
+
 pub type State = SVector<f64, 5>;
 pub type Input = SVector<f64, 2>;
 pub type StateJac = SMatrix<f64, 5, 5>;
@@ -15,6 +18,21 @@ pub const Y: usize = 1;
 pub const YAW: usize = 2;
 pub const V: usize = 3;
 pub const STEER: usize = 4;
+
+/// The model state of a vehicle state.
+pub fn to_state(s: &VehicleState) -> State {
+    State::new(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw, s.v, s.steer)
+}
+
+/// The vehicle state of a model state.
+pub fn vehicle_state(x: &State) -> VehicleState {
+    VehicleState { pose: pose(x), v: x[V], steer: x[STEER] }
+}
+
+/// The pose of a model state.
+pub fn pose(x: &State) -> Pose {
+    Pose { rear_axle: Vec2::new(x[X], x[Y]), yaw: x[YAW] }
+}
 
 /// The kinematic bicycle of wheelbase `wheelbase` [m].
 #[derive(Debug, Clone, Copy, PartialEq)]

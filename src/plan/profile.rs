@@ -34,6 +34,9 @@ pub struct RoutePoint {
     pub heading: f64,
     /// Lateral offset of the projected point [m].
     pub offset: f64,
+    /// Whether the foot lies inside a segment (where the station follows the point along the
+    /// tangent); at a vertex it does not move.
+    pub interior: bool,
 }
 
 impl RouteProfile {
@@ -62,26 +65,45 @@ impl RouteProfile {
         RouteProfile { reference: reference.clone(), left, right, speed_cap }
     }
 
-    fn at(values: &[f64], s: f64) -> f64 {
+    /// The profile value at `s` (linear between stations, the last value beyond) and its slope.
+    fn at(values: &[f64], s: f64) -> (f64, f64) {
+        let Some(&last) = values.last() else { return (f64::INFINITY, 0.0) };
         let k = (s / STEP).floor().max(0.0) as usize;
         if k + 1 >= values.len() {
-            return *values.last().unwrap();
+            return (last, 0.0);
         }
-        let w = s / STEP - k as f64;
-        if values[k].is_infinite() || values[k + 1].is_infinite() {
-            return values[k];
+        let w = (s / STEP - k as f64).max(0.0);
+        let (a, b) = (values[k], values[k + 1]);
+        if a.is_infinite() || b.is_infinite() {
+            return (a, 0.0);
         }
-        values[k] * (1.0 - w) + values[k + 1] * w
+        (a * (1.0 - w) + b * w, if s >= 0.0 { (b - a) / STEP } else { 0.0 })
     }
 
     /// Drivable extents (left, right offsets) at station `s`.
     pub fn extents(&self, s: f64) -> (f64, f64) {
+        (Self::at(&self.left, s).0, Self::at(&self.right, s).0)
+    }
+
+    /// Drivable extents at station `s` with their slopes: ((left, d left/ds), (right, d right/ds)).
+    pub fn extents_slope(&self, s: f64) -> ((f64, f64), (f64, f64)) {
         (Self::at(&self.left, s), Self::at(&self.right, s))
     }
 
     /// Speed cap at station `s`: the smallest over the next 10 m, so the planner slows before a curve.
     pub fn speed_cap(&self, s: f64) -> f64 {
-        (0..=10).map(|d| Self::at(&self.speed_cap, s + d as f64)).fold(f64::INFINITY, f64::min)
+        self.speed_cap_slope(s).0
+    }
+
+    /// The speed cap at `s` and its slope.
+    pub fn speed_cap_slope(&self, s: f64) -> (f64, f64) {
+        (0..=10).map(|d| Self::at(&self.speed_cap, s + d as f64)).fold((f64::INFINITY, 0.0), |m, x| {
+            if x.0 < m.0 {
+                x
+            } else {
+                m
+            }
+        })
     }
 
     /// Projects `p` onto the reference.
@@ -95,6 +117,7 @@ impl RouteProfile {
             normal: left_normal(tangent),
             heading: tangent.y.atan2(tangent.x),
             offset: pr.d,
+            interior: pr.interior,
         }
     }
 }

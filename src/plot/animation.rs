@@ -63,8 +63,8 @@ fn moving_box(svg: &mut String, poses: &[Option<(Vec2, f64)>], length: f64, widt
 /// Renders the animation as SVG text.
 pub fn render(scenario: &Scenario, trace: &Trace) -> String {
     let mut ext = Aabb::empty();
-    for s in &trace.steps {
-        ext.include(Vec2::new(s.x, s.y));
+    for c in trace.centres() {
+        ext.include(c);
     }
     let ext = ext.expanded(25.0);
     let (w, h) = (ext.max.x - ext.min.x, ext.max.y - ext.min.y);
@@ -124,7 +124,8 @@ pub fn render(scenario: &Scenario, trace: &Trace) -> String {
         let fill = if a.class.is_vru() { "#7cff7c" } else { "#f0f0f0" };
         moving_box(&mut svg, &poses, a.length, a.width, fill, dur);
     }
-    let ego: Vec<Option<(Vec2, f64)>> = trace.steps.iter().map(|s| Some((Vec2::new(s.x, s.y), s.yaw))).collect();
+    let ego: Vec<Option<(Vec2, f64)>> =
+        trace.steps.iter().map(|s| Some((s.state.pose.centre(&trace.body), s.state.pose.yaw))).collect();
     moving_box(&mut svg, &ego, trace.footprint.length, trace.footprint.width, "#00ff8c", dur);
     svg.push_str("</g>");
     // The clock: one label per step, each visible during its own step.

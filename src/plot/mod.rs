@@ -11,7 +11,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::field::Grid;
-use crate::geometry::{box_corners, Aabb, Vec2};
+use crate::geometry::{Aabb, Vec2};
 use crate::predict::Prediction;
 use crate::scene::{Agent, AgentClass, Ego, GoalShape, Map};
 
@@ -259,14 +259,14 @@ pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
     let pts: Vec<(f64, f64)> = ego.reference.points().iter().map(|p| (p.x, p.y)).collect();
     let green = RGBColor(0, 255, 140);
     chart.draw_series(std::iter::once(PathElement::new(pts, green.mix(0.7).stroke_width(2)))).map_err(pe)?;
-    let s = &ego.state;
-    let fp = box_corners(s.pos(), s.yaw, ego.length, ego.width);
+    let fp = ego.start.pose.corners(&ego.body);
+    let c = ego.start_centre();
     chart.draw_series(std::iter::once(Polygon::new(closed(&fp), green.mix(0.5).filled()))).map_err(pe)?;
     chart.draw_series(std::iter::once(PathElement::new(closed(&fp), green.stroke_width(2)))).map_err(pe)?;
     chart
         .draw_series(std::iter::once(Text::new(
             "ego".to_string(),
-            (s.x + ego.length / 2.0 + 0.3, s.y + 1.5),
+            (c.x + ego.body.length / 2.0 + 0.3, c.y + 1.5),
             ("sans-serif", 12).into_font().color(&green),
         )))
         .map_err(pe)?;

@@ -34,10 +34,7 @@ pub fn render(
         let (main, side) = root.split_horizontally(w + 80);
         let inside = drivable_mask(&scenario.map, &grid);
         let vmax = on_road_max(&layers.total, &inside);
-        let title = format!(
-            "{}: plan ({:?}, {} SCP iterations, {:.1} ms)",
-            scenario.name, plan.status, plan.iterations, plan.solve_ms
-        );
+        let title = format!("{}: plan ({:?}, {} SCP iterations)", scenario.name, plan.status, plan.iterations);
         let mut chart = map_chart(&main, &extent, &title)?;
         draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
@@ -48,23 +45,27 @@ pub fn render(
             .states
             .iter()
             .map(|s| {
-                let c = footprint.center(s[0], s[1], s[2]);
+                let c = footprint.center(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw);
                 (c.x, c.y)
             })
             .collect();
         let cyan = RGBColor(0, 255, 255);
         chart.draw_series(std::iter::once(PathElement::new(path, cyan.stroke_width(2)))).map_err(pe)?;
         for s in plan.states.iter().step_by(5) {
-            let mut c: Vec<(f64, f64)> = footprint.corners(s[0], s[1], s[2]).iter().map(|p| (p.x, p.y)).collect();
+            let mut c: Vec<(f64, f64)> = footprint
+                .corners(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw)
+                .iter()
+                .map(|p| (p.x, p.y))
+                .collect();
             c.push(c[0]);
             chart.draw_series(std::iter::once(PathElement::new(c, cyan.mix(0.9).stroke_width(1)))).map_err(pe)?;
         }
         let rows = side.split_evenly((4, 1));
         let t: Vec<f64> = (0..plan.states.len()).map(|k| k as f64 * dt).collect();
         let tu: Vec<f64> = (0..plan.inputs.len()).map(|k| k as f64 * dt).collect();
-        let speed: Vec<f64> = plan.states.iter().map(|s| s[3]).collect();
+        let speed: Vec<f64> = plan.states.iter().map(|s| s.v).collect();
         let accel: Vec<f64> = plan.inputs.iter().map(|u| u[0]).collect();
-        let steer: Vec<f64> = plan.states.iter().map(|s| s[4]).collect();
+        let steer: Vec<f64> = plan.states.iter().map(|s| s.steer).collect();
         panel(&rows[0], "speed", "m/s", &t, &speed, RGBColor(30, 90, 200))?;
         panel(&rows[1], "acceleration", "m/s^2", &tu, &accel, RGBColor(200, 80, 30))?;
         panel(&rows[2], "steering angle", "rad", &t, &steer, RGBColor(40, 150, 60))?;

@@ -6,15 +6,15 @@ use plotters::prelude::*;
 
 use super::{class_color, draw_map, drivable_mask, map_chart, pe, time_panel as panel, view_size};
 use crate::field::Grid;
-use crate::geometry::{Aabb, Vec2};
+use crate::geometry::Aabb;
 use crate::scene::Scenario;
 use crate::sim::{Report, Trace};
 
 /// Renders the replay picture as SVG text.
 pub fn render(scenario: &Scenario, report: &Report, trace: &Trace) -> anyhow::Result<String> {
     let mut ext = Aabb::empty();
-    for s in &trace.steps {
-        ext.include(Vec2::new(s.x, s.y));
+    for c in trace.centres() {
+        ext.include(c);
     }
     let ext = ext.expanded(20.0);
     let grid = Grid {
@@ -67,31 +67,28 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace) -> anyhow::Re
             }
         }
         let green = RGBColor(0, 255, 140);
-        let path: Vec<(f64, f64)> = trace.steps.iter().map(|s| (s.x, s.y)).collect();
+        let path: Vec<(f64, f64)> = trace.centres().iter().map(|c| (c.x, c.y)).collect();
         chart.draw_series(std::iter::once(PathElement::new(path, green.stroke_width(2)))).map_err(pe)?;
         let every = (1.0 / trace.dt).round().max(1.0) as usize;
-        let fp = &trace.footprint;
         for s in trace.steps.iter().step_by(every) {
-            let mut c: Vec<(f64, f64)> = crate::geometry::box_corners(Vec2::new(s.x, s.y), s.yaw, fp.length, fp.width)
-                .iter()
-                .map(|p| (p.x, p.y))
-                .collect();
+            let mut c: Vec<(f64, f64)> = s.state.pose.corners(&trace.body).iter().map(|p| (p.x, p.y)).collect();
             c.push(c[0]);
             chart.draw_series(std::iter::once(PathElement::new(c, green.mix(0.8).stroke_width(1)))).map_err(pe)?;
         }
         if let Some(col) = &report.collision {
             if let Some(s) = trace.steps.iter().find(|s| (s.t - col.t).abs() < 1e-9) {
-                chart.draw_series(std::iter::once(Cross::new((s.x, s.y), 8, RED.stroke_width(3)))).map_err(pe)?;
+                let c = s.state.pose.centre(&trace.body);
+                chart.draw_series(std::iter::once(Cross::new((c.x, c.y), 8, RED.stroke_width(3)))).map_err(pe)?;
             }
         }
         let rows = side.split_evenly((5, 1));
         let t: Vec<f64> = trace.steps.iter().map(|s| s.t).collect();
         let col = |f: &dyn Fn(&crate::sim::StepLog) -> f64| trace.steps.iter().map(f).collect::<Vec<f64>>();
-        panel(&rows[0], "speed", "m/s", &t, &col(&|s| s.v), RGBColor(30, 90, 200))?;
+        panel(&rows[0], "speed", "m/s", &t, &col(&|s| s.state.v), RGBColor(30, 90, 200))?;
         panel(&rows[1], "acceleration", "m/s^2", &t, &col(&|s| s.accel), RGBColor(200, 80, 30))?;
-        panel(&rows[2], "steering angle", "rad", &t, &col(&|s| s.steer), RGBColor(40, 150, 60))?;
+        panel(&rows[2], "steering angle", "rad", &t, &col(&|s| s.state.steer), RGBColor(40, 150, 60))?;
         panel(&rows[3], "footprint risk (agents)", "risk", &t, &col(&|s| s.agent_risk), RGBColor(150, 30, 150))?;
-        panel(&rows[4], "compute time per replan", "ms", &t, &col(&|s| s.compute_ms), RGBColor(90, 90, 90))?;
+        panel(&rows[4], "footprint risk (total)", "risk", &t, &col(&|s| s.risk), RGBColor(90, 90, 90))?;
         root.present().map_err(pe)?;
     }
     Ok(svg)

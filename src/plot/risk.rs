@@ -36,11 +36,7 @@ pub fn render(
         draw_map(&mut chart, &scenario.map, &grid, &inside)?;
         draw_agents(&mut chart, &scenario.agents, &[], t)?;
         let s = &trace.steps[k];
-        let mut ego: Vec<(f64, f64)> =
-            box_corners(crate::geometry::v2(s.x, s.y), s.yaw, trace.footprint.length, trace.footprint.width)
-                .iter()
-                .map(|p| (p.x, p.y))
-                .collect();
+        let mut ego: Vec<(f64, f64)> = s.state.pose.corners(&trace.body).iter().map(|p| (p.x, p.y)).collect();
         ego.push(ego[0]);
         chart.draw_series(std::iter::once(PathElement::new(ego, RGBColor(0, 255, 140).stroke_width(2)))).map_err(pe)?;
         for (i, a) in frames[k].actors.iter().enumerate() {

@@ -6,9 +6,8 @@ use serde::Serialize;
 
 use crate::config::{Config, ScoreVariant, VisibilityShape};
 use crate::field::maf::ModeField;
-use crate::field::{Field, Grid, Scratch};
-use crate::geometry::{heading, left_normal, v2};
-use crate::predict::predict_all;
+use crate::field::{Grid, Scratch};
+use crate::plan::Perception;
 use crate::predict::{Mode, ModePoint};
 use crate::scene::Scenario;
 use crate::sim::contact::Box2;
@@ -30,7 +29,9 @@ pub struct FrameRisk {
     pub actors: Vec<ActorRisk>,
 }
 
-/// Scores every actor at every step of `trace` (the ego's driven path).
+/// Scores every actor at every step of `trace` (the ego's driven path) with the field the closed
+/// loop planned on at that step (the trace's kept perceptions; a step without one, such as the
+/// last, is perceived anew).
 pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRisk> {
     let fp = &trace.footprint;
     let shape = match cfg.risk.visibility {
@@ -47,14 +48,23 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
             let ego_field = (cfg.risk.score == ScoreVariant::Interaction)
                 .then(|| ego_plan_field(&trace.plans[k], trace.dt, cfg))
                 .flatten();
-            let grid = Grid::centred(v2(s.x, s.y), 60.0, 60.0, 0.5);
+            let pose = s.state.pose;
+            let centre = pose.centre(&trace.body);
+            let grid = Grid::centred(centre, cfg.grid.size_x, cfg.grid.size_y, cfg.grid.resolution);
             let ego_grid = ego_field.as_ref().map(|f| {
                 let mut g = vec![0.0; grid.len()];
                 f.raster_add(&grid, &mut scratch, &mut g);
                 g
             });
-            let preds = predict_all(&scenario.map, &scenario.agents, s.t, &cfg.prediction, None);
-            let field = Field::of_scenario(scenario, &scenario.agents, &preds, cfg);
+            let fresh;
+            let perception = match trace.perception_at(k) {
+                Some(p) if s.since_plan.abs() < 1e-9 => p,
+                _ => {
+                    fresh = Perception::observe(scenario, &scenario.agents, s.t, cfg, None);
+                    &fresh
+                }
+            };
+            let field = &perception.field;
             let boxes: Vec<_> = scenario
                 .agents
                 .iter()
@@ -63,15 +73,8 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
                     st.map(|st| (a.class, Box2 { c: st.pos, yaw: st.yaw, length: a.length, width: a.width }))
                 })
                 .collect();
-            let vis = Visibility::new(
-                &scenario.map,
-                v2(s.x, s.y),
-                &occluders(&boxes),
-                cfg.risk.rays,
-                cfg.risk.max_range,
-                shape,
-            );
-            let (h, n) = (heading(s.yaw), left_normal(heading(s.yaw)));
+            let vis =
+                Visibility::new(&scenario.map, centre, &occluders(&boxes), cfg.risk.rays, cfg.risk.max_range, shape);
             let actors = scenario
                 .agents
                 .iter()
@@ -85,11 +88,9 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
                                 f.raster_add(&grid, &mut scratch, &mut own);
                                 own.iter().zip(eg).map(|(a, b)| a * b).fold(0.0, f64::max)
                             }
-                            None => fp
-                                .samples
-                                .iter()
-                                .map(|b| f.value_at(v2(s.x, s.y) + h * (b.x - fp.center_offset) + n * b.y, None))
-                                .fold(0.0, f64::max),
+                            None => {
+                                fp.samples.iter().map(|b| f.value_at(pose.world_from_ego(*b), None)).fold(0.0, f64::max)
+                            }
                         });
                     ActorRisk { id: a.id.clone(), score, flagged: score.is_some_and(|v| v > cfg.risk.threshold) }
                 })

@@ -1,43 +1,75 @@
-//! The ego vehicle: its physical state, dimensions, limits and task.
+//! The ego vehicle: pose and kinematic state (named by their reference point), body, limits and task.
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::Goal;
-use crate::geometry::{heading, Polyline, Vec2};
+use crate::geometry::{box_corners, heading, left_normal, Polyline, Vec2};
 
-/// The ego's physical state.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct EgoState {
-    /// Centre of the footprint [m] (the planner converts to its own reference point).
-    pub x: f64,
-    pub y: f64,
-    /// Heading [rad].
+/// A pose of the ego: its rear axle (the kinematic bicycle's reference point) and heading.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Pose {
+    /// Rear-axle midpoint in the world [m].
+    pub rear_axle: Vec2,
+    /// Heading [rad], counter-clockwise from +x.
     pub yaw: f64,
+}
+
+impl Pose {
+    /// The pose whose footprint centre is `centre`.
+    pub fn of_centre(centre: Vec2, yaw: f64, body: &Body) -> Pose {
+        Pose { rear_axle: centre - heading(yaw) * body.rear_offset, yaw }
+    }
+
+    /// Unit vector along the heading.
+    pub fn heading(&self) -> Vec2 {
+        heading(self.yaw)
+    }
+
+    /// A point of the ego frame (x forward from the rear axle, y to the left) in the world.
+    pub fn world_from_ego(&self, p_in_ego: Vec2) -> Vec2 {
+        let h = self.heading();
+        self.rear_axle + h * p_in_ego.x + left_normal(h) * p_in_ego.y
+    }
+
+    /// The footprint centre.
+    pub fn centre(&self, body: &Body) -> Vec2 {
+        self.rear_axle + self.heading() * body.rear_offset
+    }
+
+    /// The footprint corners.
+    pub fn corners(&self, body: &Body) -> [Vec2; 4] {
+        box_corners(self.centre(body), self.yaw, body.length, body.width)
+    }
+}
+
+/// The ego's kinematic state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct VehicleState {
+    pub pose: Pose,
     /// Speed [m/s].
     pub v: f64,
     /// Front-wheel steering angle [rad].
     pub steer: f64,
 }
 
-impl EgoState {
-    pub fn pos(&self) -> Vec2 {
-        Vec2::new(self.x, self.y)
-    }
-    pub fn heading(&self) -> Vec2 {
-        heading(self.yaw)
-    }
+/// The ego's dimensions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Body {
+    /// Footprint length and width [m].
+    pub length: f64,
+    pub width: f64,
+    pub wheelbase: f64,
+    /// Distance from the footprint centre back to the rear axle [m] (half the wheelbase unless
+    /// the vehicle says otherwise, e.g. CommonRoad's parameter b).
+    pub rear_offset: f64,
 }
 
 /// The ego vehicle with its task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ego {
-    pub state: EgoState,
-    pub length: f64,
-    pub width: f64,
-    pub wheelbase: f64,
-    /// Distance from the footprint centre back to the rear axle, the model's reference point [m]
-    /// (half the wheelbase unless the vehicle says otherwise, e.g. CommonRoad's parameter b).
-    pub rear_offset: f64,
+    /// The state at time 0.
+    pub start: VehicleState,
+    pub body: Body,
     /// The vehicle's own steering-angle and steering-rate limits [rad, rad/s]; the planner uses
     /// the smaller of these and the config's.
     pub max_steer: Option<f64>,
@@ -54,22 +86,8 @@ pub struct Ego {
 }
 
 impl Ego {
-    /// The speed to drive at time `t` from station `s` along the reference: for a goal with a
-    /// place and a time window, the speed that arrives at the goal in the middle of the window
-    /// (at least [`Ego::MIN_GOAL_SPEED`]); otherwise, or once at the goal, the desired speed.
-    pub fn speed_target(&self, t: f64, s: f64) -> f64 {
-        let (Some(station), Some([t0, t1])) = (self.goal_station, self.goal.as_ref().and_then(|g| g.time)) else {
-            return self.desired_speed;
-        };
-        let remaining = station - s;
-        if remaining <= 0.0 {
-            return self.desired_speed;
-        }
-        // Late (or nearly): as fast as the planner allows.
-        let left = ((t0 + t1) / 2.0 - t).max(0.5);
-        (remaining / left).max(Self::MIN_GOAL_SPEED)
+    /// The footprint centre at time 0.
+    pub fn start_centre(&self) -> Vec2 {
+        self.start.pose.centre(&self.body)
     }
-
-    /// Lowest speed target towards a goal [m/s].
-    pub const MIN_GOAL_SPEED: f64 = 0.5;
 }

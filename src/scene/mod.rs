@@ -9,7 +9,7 @@ mod map;
 use serde::{Deserialize, Serialize};
 
 pub use agent::{default_size, Agent, AgentClass, AgentState, Track};
-pub use ego::{Ego, EgoState};
+pub use ego::{Body, Ego, Pose, VehicleState};
 pub use goal::{Goal, GoalShape};
 pub use map::{Lane, Map, Neighbour};
 

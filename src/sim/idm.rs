@@ -13,6 +13,9 @@ const GAP0: f64 = 2.0;
 /// Agents and the ego within this lateral distance of a path count as on it [m].
 const LANE_HALF_WIDTH: f64 = 1.8;
 
+/// A road user as the drivers see it: position, speed along its heading, heading, length.
+pub type Mover = (crate::geometry::Vec2, f64, f64, f64);
+
 /// One reactive agent.
 #[derive(Debug, Clone)]
 struct Driver {
@@ -71,16 +74,18 @@ impl Traffic {
         out
     }
 
-    /// Advances the IDM drivers by `dt`, given everyone's current boxes (agents then the ego):
-    /// (position, speed along heading, heading, length).
-    pub fn advance(&mut self, agents: &[Agent], others: &[(crate::geometry::Vec2, f64, f64, f64)], dt: f64) {
+    /// Advances the IDM drivers by `dt`, given everyone's current boxes (the agents by index, None
+    /// when absent, then the ego and any other road users): (position, speed along heading,
+    /// heading, length).
+    pub fn advance(&mut self, agents: &[Agent], others: &[Option<Mover>], dt: f64) {
         let n = self.drivers.len();
         let mut acc = vec![0.0; n];
         for (i, d) in self.drivers.iter().enumerate() {
             let Some(d) = d else { continue };
             let mut gap = f64::INFINITY;
             let mut v_lead = d.v;
-            for (j, &(p, v, yaw, len)) in others.iter().enumerate() {
+            for (j, other) in others.iter().enumerate() {
+                let Some((p, v, yaw, len)) = *other else { continue };
                 if j == i {
                     continue;
                 }

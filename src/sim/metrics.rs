@@ -6,10 +6,8 @@ use serde::Serialize;
 use super::contact::{self, Box2};
 use super::Trace;
 use crate::geometry::{heading, Vec2};
-use crate::plan::footprint::Footprint;
-use crate::plan::model::State;
 use crate::plan::PlanStatus;
-use crate::scene::{Agent, AgentState, Scenario};
+use crate::scene::{Agent, AgentState, Body, Pose, Scenario};
 
 /// nuPlan comfort thresholds.
 pub const LON_ACCEL: (f64, f64) = (-4.05, 2.40);
@@ -55,9 +53,9 @@ pub struct Percentiles {
     pub max: f64,
 }
 
-/// Wall-clock figures: the only part of a report that differs between identical runs.
+/// Wall-clock figures of a run: kept apart from the report, which is the same for the same input.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct WallClock {
+pub struct Timing {
     pub compute_ms_per_cycle: Percentiles,
     pub total_ms: f64,
     /// Simulated time over wall-clock time.
@@ -90,7 +88,6 @@ pub struct Report {
     pub scp_iterations_mean: f64,
     pub scp_iterations_max: usize,
     pub fallbacks: usize,
-    pub wall_clock: WallClock,
 }
 
 /// The goal outcome of a replay.
@@ -101,9 +98,9 @@ pub struct GoalResult {
     pub t: Option<f64>,
 }
 
-/// The ego's box at a rear-axle state.
-pub fn ego_box(fp: &Footprint, x: &State) -> Box2 {
-    Box2 { c: fp.center(x[0], x[1], x[2]), yaw: x[2], length: fp.length, width: fp.width }
+/// The ego's box at a pose.
+pub fn ego_box(body: &Body, pose: &Pose) -> Box2 {
+    Box2 { c: pose.centre(body), yaw: pose.yaw, length: body.length, width: body.width }
 }
 
 /// Boxes of the agents present.
@@ -135,10 +132,20 @@ fn percentiles(mut v: Vec<f64>) -> Percentiles {
     Percentiles { p50: at(0.5), p95: at(0.95), max: *v.last().unwrap() }
 }
 
-pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
+/// The wall-clock figures of a run that took `total_ms`.
+pub fn timing(trace: &Trace, total_ms: f64) -> Timing {
+    let sim_time = (trace.steps.len().max(1) - 1) as f64 * trace.dt;
+    Timing {
+        compute_ms_per_cycle: percentiles(trace.steps.iter().filter(|s| s.replanned).map(|s| s.compute_ms).collect()),
+        total_ms,
+        realtime_factor: sim_time / (total_ms / 1e3).max(1e-9),
+    }
+}
+
+pub fn report(scenario: &Scenario, trace: &Trace) -> Report {
     let dt = trace.dt;
-    let fp = &trace.footprint;
-    let wheelbase = scenario.ego.wheelbase;
+    let body = &trace.body;
+    let wheelbase = body.wheelbase;
     let mut collision = None;
     let mut min_distance = MinDistance { value: f64::INFINITY, agent: None, t: 0.0 };
     let mut min_ttc: Option<f64> = None;
@@ -147,14 +154,8 @@ pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
     let mut violating_steps = 0;
     let mut prev_accel = None;
     for (k, s) in trace.steps.iter().enumerate() {
-        let x = State::new(
-            s.x - heading(s.yaw).x * fp.center_offset,
-            s.y - heading(s.yaw).y * fp.center_offset,
-            s.yaw,
-            s.v,
-            s.steer,
-        );
-        let eb = ego_box(fp, &x);
+        let (pose, v, steer) = (s.state.pose, s.state.v, s.state.steer);
+        let eb = ego_box(body, &pose);
         for (i, b) in agent_boxes(&scenario.agents, &trace.agents[k]) {
             let d = contact::distance(&eb, &b);
             if d < min_distance.value {
@@ -164,43 +165,42 @@ pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
                 collision = Some(Collision { t: s.t, agent: scenario.agents[i].id.clone() });
             }
             let vel = trace.agents[k][i].map_or(Vec2::zeros(), |a| a.vel);
-            if let Some(ttc) = contact::time_to_collision(&eb, heading(s.yaw) * s.v, &b, vel, 5.0, 0.1) {
+            if let Some(ttc) = contact::time_to_collision(&eb, heading(pose.yaw) * v, &b, vel, 5.0, 0.1) {
                 min_ttc = Some(min_ttc.map_or(ttc, |m: f64| m.min(ttc)));
             }
         }
-        if !scenario.map.is_empty() && fp.corners(x[0], x[1], x[2]).iter().any(|c| !scenario.map.is_drivable(*c)) {
+        if !scenario.map.is_empty() && pose.corners(body).iter().any(|c| !scenario.map.is_drivable(*c)) {
             offroad_steps += 1;
         }
         if k + 1 < trace.steps.len() {
-            let yr = s.v * s.steer.tan() / wheelbase;
+            let yr = v * steer.tan() / wheelbase;
             let j = prev_accel.map_or(0.0, |a: f64| (s.accel - a) / dt);
             prev_accel = Some(s.accel);
             let bad = s.accel < LON_ACCEL.0
                 || s.accel > LON_ACCEL.1
-                || (s.v * yr).abs() > LAT_ACCEL
+                || (v * yr).abs() > LAT_ACCEL
                 || yr.abs() > YAW_RATE
                 || j.abs() > LON_JERK;
             violating_steps += bad as usize;
             lon.push(s.accel);
-            lat.push(s.v * yr);
+            lat.push(v * yr);
             jerk.push(j);
             yaw_rate.push(yr);
         }
     }
-    let first = &trace.steps[0];
-    let last = trace.steps.last().unwrap();
-    let rp = |s: &super::StepLog| scenario.ego.reference.project(Vec2::new(s.x, s.y)).s;
+    let centres = trace.centres();
+    let station = |c: Option<&Vec2>| c.map_or(0.0, |c| scenario.ego.reference.project(*c).s);
     let replans: Vec<&super::StepLog> = trace.steps.iter().filter(|s| s.replanned).collect();
-    let sim_time = (trace.steps.len() - 1) as f64 * dt;
+    let sim_time = (trace.steps.len().max(1) - 1) as f64 * dt;
     Report {
         scenario: scenario.name.clone(),
         duration: sim_time,
-        steps: trace.steps.len() - 1,
+        steps: trace.steps.len().max(1) - 1,
         collision,
         min_distance,
         min_ttc,
         offroad_time: offroad_steps as f64 * dt,
-        progress: rp(last) - rp(first),
+        progress: station(centres.last()) - station(centres.first()),
         progress_ratio: progress_ratio(scenario, trace),
         goal: scenario
             .ego
@@ -214,17 +214,12 @@ pub fn report(scenario: &Scenario, trace: &Trace, total_ms: f64) -> Report {
             yaw_rate: signal(&yaw_rate, |a| a.abs() <= YAW_RATE),
             violating_steps,
         },
-        integrated_risk: trace.steps.iter().take(trace.steps.len() - 1).map(|s| s.risk * dt).sum(),
-        integrated_agent_risk: trace.steps.iter().take(trace.steps.len() - 1).map(|s| s.agent_risk * dt).sum(),
+        integrated_risk: trace.steps.iter().take(trace.steps.len().max(1) - 1).map(|s| s.risk * dt).sum(),
+        integrated_agent_risk: trace.steps.iter().take(trace.steps.len().max(1) - 1).map(|s| s.agent_risk * dt).sum(),
         replans: replans.len(),
         scp_iterations_mean: replans.iter().map(|s| s.scp_iterations as f64).sum::<f64>() / replans.len().max(1) as f64,
         scp_iterations_max: replans.iter().map(|s| s.scp_iterations).max().unwrap_or(0),
         fallbacks: replans.iter().filter(|s| s.plan_status == Some(PlanStatus::Fallback)).count(),
-        wall_clock: WallClock {
-            compute_ms_per_cycle: percentiles(replans.iter().map(|s| s.compute_ms).collect()),
-            total_ms,
-            realtime_factor: sim_time / (total_ms / 1e3).max(1e-9),
-        },
     }
 }
 
@@ -236,6 +231,7 @@ fn progress_ratio(scenario: &Scenario, trace: &Trace) -> Option<f64> {
     let reference = &scenario.ego.reference;
     let s_of = |t: f64| logged.track.state_at(t.min(logged.track.end())).map(|s| reference.project(s.pos).s);
     let expert = s_of(last.t)? - s_of(first.t)?;
-    let ours = reference.project(Vec2::new(last.x, last.y)).s - reference.project(Vec2::new(first.x, first.y)).s;
+    let centre = |s: &super::StepLog| s.state.pose.centre(&trace.body);
+    let ours = reference.project(centre(last)).s - reference.project(centre(first)).s;
     (expert > 0.5).then_some(ours / expert)
 }

@@ -30,7 +30,9 @@ fn field_command_on_every_shipped_scenario() {
             assert!(json["components"][c]["max"].as_f64().unwrap() >= json["components"][c]["min"].as_f64().unwrap());
         }
         assert!(json["components"]["maf"]["max"].as_f64().unwrap() > 0.0, "{}: some agent field", s.display());
-        assert!(json["timing"]["total_ms"].as_f64().unwrap() > 0.0);
+        let timing: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+        assert!(timing["total_ms"].as_f64().unwrap() > 0.0);
         std::fs::remove_dir_all(&out).unwrap();
     }
 }
@@ -121,18 +123,9 @@ fn plan_command_writes_the_plan_and_its_picture() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap();
-    for key in [
-        "status",
-        "cost",
-        "iterations",
-        "qp_solves",
-        "solve_ms",
-        "states",
-        "inputs",
-        "peak_risk",
-        "agent_peak_risk",
-        "notes",
-    ] {
+    for key in
+        ["status", "cost", "iterations", "qp_solves", "states", "inputs", "peak_risk", "agent_peak_risk", "notes"]
+    {
         assert!(json.get(key).is_some(), "plan.json has {key}");
     }
     for term in ["risk", "effort", "smoothness", "tracking", "terminal", "slack", "total"] {
@@ -220,22 +213,23 @@ fn replay_command_writes_report_log_and_pictures() {
         "integrated_risk",
         "scp_iterations_mean",
         "fallbacks",
-        "wall_clock",
     ] {
         assert!(report.get(key).is_some(), "report has {key}");
     }
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
     for key in ["p50", "p95", "max"] {
-        assert!(report["wall_clock"]["compute_ms_per_cycle"][key].is_f64());
+        assert!(timing["compute_ms_per_cycle"][key].is_f64());
     }
     let csv = std::fs::read_to_string(out.join("steps.csv")).unwrap();
-    assert!(csv.starts_with("t,x,y,yaw,v,steer,accel"));
+    assert!(csv.starts_with("t,rear_x,rear_y,centre_x,centre_y,yaw,v,steer,accel"));
     assert_eq!(csv.lines().count(), 1 + 91);
     // Both pictures are well-formed XML with the expected elements.
     let still = std::fs::read_to_string(out.join("replay.svg")).unwrap();
     let doc = roxmltree::Document::parse(&still).expect("replay.svg is XML");
     assert_eq!(doc.root_element().tag_name().name(), "svg");
     assert!(doc.descendants().filter(|n| n.has_tag_name("polyline") || n.has_tag_name("path")).count() > 10);
-    assert!(still.contains("speed") && still.contains("compute time"));
+    assert!(still.contains("speed") && still.contains("footprint risk"));
     let anim = std::fs::read_to_string(out.join("replay-animated.svg")).unwrap();
     let doc = roxmltree::Document::parse(&anim).expect("replay-animated.svg is XML");
     assert_eq!(doc.root_element().tag_name().name(), "svg");

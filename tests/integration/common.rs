@@ -25,6 +25,47 @@ pub fn scenario(name: &str) -> planner::scene::Scenario {
     planner::io::scenario::load(&root().join("scenarios").join(format!("{name}.toml"))).unwrap()
 }
 
+/// A shipped scenario perceived at time 0, with its planner.
+pub struct Planning {
+    pub scenario: planner::scene::Scenario,
+    pub cfg: planner::Config,
+    pub perception: planner::plan::Perception,
+    pub planner: planner::plan::Planner,
+}
+
+impl Planning {
+    pub fn new(name: &str, cfg: planner::Config) -> Planning {
+        Planning::of(scenario(name), cfg)
+    }
+
+    pub fn of(scenario: planner::scene::Scenario, cfg: planner::Config) -> Planning {
+        let perception = planner::plan::Perception::observe(&scenario, &scenario.agents, 0.0, &cfg, None);
+        let planner = planner::plan::Planner::new(&scenario.ego, &scenario.map, &cfg);
+        Planning { scenario, cfg, perception, planner }
+    }
+
+    /// The snapshot at time 0 (at rest input).
+    pub fn snapshot(&self) -> planner::plan::Snapshot<'_> {
+        planner::plan::Snapshot {
+            t: 0.0,
+            state: self.scenario.ego.start,
+            u_prev: planner::plan::model::Input::zeros(),
+            perception: &self.perception,
+        }
+    }
+
+    /// A cold plan at time 0.
+    pub fn plan(&mut self) -> planner::plan::Plan {
+        let snap = planner::plan::Snapshot {
+            t: 0.0,
+            state: self.scenario.ego.start,
+            u_prev: planner::plan::model::Input::zeros(),
+            perception: &self.perception,
+        };
+        self.planner.plan(&snap, None)
+    }
+}
+
 /// A small deterministic random generator (SplitMix64) for property tests.
 pub struct Rng(u64);
 

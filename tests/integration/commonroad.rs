@@ -57,8 +57,8 @@ fn all_shipped_scenarios_import_in_both_layouts() {
         assert!(s.agents.iter().all(|a| a.class == AgentClass::Car), "the NGSIM scenarios carry cars only");
         // The ego is the configured vehicle type 2 (BMW 320i) with its rear axle b behind the centre.
         let e = &s.ego;
-        assert_eq!((e.length, e.width), (4.508, 1.61));
-        assert!((e.rear_offset - 1.4227170936).abs() < 1e-12 && (e.wheelbase - 2.5789128).abs() < 1e-9);
+        assert_eq!((e.body.length, e.body.width), (4.508, 1.61));
+        assert!((e.body.rear_offset - 1.4227170936).abs() < 1e-12 && (e.body.wheelbase - 2.5789128).abs() < 1e-9);
         assert_eq!(e.max_steer_rate, Some(0.4));
         let goal = e.goal.as_ref().expect("every shipped problem has a goal");
         assert!(goal.time.is_some() && !goal.shapes.is_empty());
@@ -122,8 +122,8 @@ fn imported_toml_loads_to_the_same_scenario() {
 fn vehicle_type_sets_the_ego() {
     let f = shipped_one("USA_US101-5_1_T-1");
     let (s, _) = scenario::load_with(&f, &CommonRoadParams { vehicle_type: 3, ..Default::default() }).unwrap();
-    assert_eq!((s.ego.length, s.ego.width), (4.569, 1.844));
-    assert!((s.ego.rear_offset - 1.3211363976).abs() < 1e-12);
+    assert_eq!((s.ego.body.length, s.ego.body.width), (4.569, 1.844));
+    assert!((s.ego.body.rear_offset - 1.3211363976).abs() < 1e-12);
 }
 
 /// A shipped file with the first occurrence of each `from` replaced, written to a temporary file.
@@ -283,7 +283,16 @@ fn closed_loop_solutions_pass_the_commonroad_reference_checks() {
         assert!((report.duration - end).abs() < 1e-6, "{}: ran {} s, expected {end} s", s.name, report.duration);
         reached.push(report.goal.as_ref().is_some_and(|g| g.reached));
         let sol = dir.join(format!("{}.xml", s.name));
-        std::fs::write(&sol, planner::io::solution::write(&s, &trace.steps, &cfg.commonroad).unwrap()).unwrap();
+        std::fs::write(
+            &sol,
+            planner::io::solution::write(
+                &s,
+                &trace.steps.iter().map(|l| (l.t, l.state)).collect::<Vec<_>>(),
+                &cfg.commonroad,
+            )
+            .unwrap(),
+        )
+        .unwrap();
         args.push(path_str(&f));
         args.push(path_str(&sol));
         if let Some(l) = &s.logged_ego {

@@ -285,7 +285,7 @@ fn scene_grid_equals_point_evaluation() {
     let cfg = Config::default();
     for name in ["intersection_left_turn", "pedestrian_crosswalk", "cut_in", "right_turn", "multi_lane"] {
         let (sc, f) = scene_field(name, &cfg);
-        let grid = Grid::centred(sc.ego.state.pos(), 60.0, 60.0, 0.5);
+        let grid = Grid::centred(sc.ego.start_centre(), 60.0, 60.0, 0.5);
         let mut layers = Layers::new(grid);
         f.rasterize(&mut layers, &mut Scratch::default());
         for j in 0..grid.ny {
@@ -308,7 +308,7 @@ fn scene_gradient_matches_finite_differences() {
     let (sc, f) = scene_field("pedestrian_crosswalk", &Config::default());
     let mut rng = Rng::new(4);
     let mut checked = 0;
-    let c = sc.ego.state.pos();
+    let c = sc.ego.start_centre();
     for _ in 0..3000 {
         let q = rng.point(c + v2(-10.0, -4.0), c + v2(60.0, 4.0));
         let h = 1e-6;
@@ -339,7 +339,7 @@ fn per_agent_components_are_addressable_and_sum_to_the_scene() {
         assert!((parts - f.value(q)).abs() < 1e-9 * (1.0 + parts));
     }
     let truck = f.agents.iter().position(|a| a.id == "truck").unwrap();
-    let grid = Grid::centred(sc.ego.state.pos(), 100.0, 100.0, 0.5);
+    let grid = Grid::centred(sc.ego.start_centre(), 100.0, 100.0, 0.5);
     let own = f.rasterize_agent(truck, &grid, &mut Scratch::default());
     assert!(own.iter().cloned().fold(0.0, f64::max) > 10.0);
 }

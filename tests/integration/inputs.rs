@@ -191,7 +191,7 @@ fn goal_regions_take_polygons_lanes_and_windows() {
     assert!(!g.reached(4.5, v2(50.0, 5.0), 0.1, 5.0), "off the goal lane");
     // The goal lane is also where the route goes, and the speed target arrives in the window.
     let station = s.ego.goal_station.unwrap();
-    assert!((s.ego.speed_target(0.0, 0.0) - station / 4.5).abs() < 1e-9);
+    assert!((planner::plan::speed::speed_target(&s.ego, 0.0, 0.0) - station / 4.5).abs() < 1e-9);
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { lanes = [\"a\"], time = [5.0, 4.0] }");
     assert!(m.contains("ego.goal.time") && m.contains("min <= max"), "{m}");
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { x = 1.0, radius = 2.0 }");

@@ -1,5 +1,6 @@
 //! All integration tests, built as one binary to keep link time low.
 
+mod architecture;
 mod cli;
 mod common;
 mod commonroad;

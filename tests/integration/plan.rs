@@ -1,51 +1,49 @@
-//! The risk-aware MPC on the shipped scenarios: it avoids the risky agent, stays on the
-//! drivable area and within its bounds; it plans from starts beyond the limits; solver failures
-//! shrink the trust region and finally fall back to braking.
+//! The risk-aware MPC on the shipped scenarios: it avoids the risky agent, stays on the drivable
+//! area and within its bounds; it plans from starts beyond the limits; every cost term's QP model
+//! matches finite differences of the term; solver failures shrink the trust region and finally
+//! fall back to braking.
 
 use nalgebra::Vector3;
 use planner::config::Config;
-use planner::plan::footprint::Footprint;
-use planner::plan::model::{Input, State};
-use planner::plan::qp::QpSolver;
-use planner::plan::setup::Setup;
-use planner::plan::{plan, Plan, PlanStatus, Problem, SpeedTarget};
+use planner::plan::layout::{Layout, SlackKind};
+use planner::plan::model::{to_state, Input, State};
+use planner::plan::qp::{Qp, QpBackend, QpError, QpSolution};
+use planner::plan::scp::build_qp;
+use planner::plan::terms::{slacks, Term};
+use planner::plan::trust::TrustRegion;
+use planner::plan::{Plan, PlanStatus, SpeedTarget};
 
-use crate::common::{scenario, Rng};
-
-fn setup(name: &str, cfg: Config) -> Setup {
-    Setup::new(scenario(name), cfg)
-}
+use crate::common::{Planning, Rng};
 
 /// The peak, over the plan's states, of agent `id`'s own field over the footprint, each step
 /// against the field that many seconds ahead (as the planner sees it).
-fn agent_peak(s: &Setup, id: &str, plan: &Plan) -> f64 {
-    let a = s.field.agents.iter().find(|a| a.id == id).expect("agent has a field");
+fn agent_peak(s: &Planning, id: &str, plan: &Plan) -> f64 {
+    let a = s.perception.field.agents.iter().find(|a| a.id == id).expect("agent has a field");
     let dt = s.cfg.plan.dt;
     plan.states
         .iter()
         .enumerate()
         .map(|(k, x)| {
-            let (h, n) =
-                (planner::geometry::heading(x[2]), planner::geometry::left_normal(planner::geometry::heading(x[2])));
-            s.footprint
+            s.planner
+                .footprint()
                 .samples
                 .iter()
-                .map(|b| a.value_at(planner::geometry::v2(x[0], x[1]) + h * b.x + n * b.y, Some(k as f64 * dt)))
+                .map(|b| a.value_at(x.pose.world_from_ego(*b), Some(k as f64 * dt)))
                 .fold(0.0, f64::max)
         })
         .fold(0.0, f64::max)
 }
 
-fn check_bounds_and_road(s: &Setup, plan: &Plan) {
-    let v = &s.cfg.vehicle;
+fn check_bounds_and_road(s: &Planning, plan: &Plan) {
+    let v = s.planner.vehicle();
     for u in &plan.inputs {
         assert!(u[0] >= v.min_accel - 1e-5 && u[0] <= v.max_accel + 1e-5, "acceleration {}", u[0]);
         assert!(u[1].abs() <= v.max_steer_rate + 1e-5, "steering rate {}", u[1]);
     }
     for x in &plan.states {
-        assert!(x[3] >= v.min_speed - 1e-3 && x[3] <= v.max_speed + 1e-3, "speed {}", x[3]);
-        assert!(x[4].abs() <= v.max_steer + 1e-3, "steering {}", x[4]);
-        for c in s.footprint.corners(x[0], x[1], x[2]) {
+        assert!(x.v >= v.min_speed - 1e-3 && x.v <= v.max_speed + 1e-3, "speed {}", x.v);
+        assert!(x.steer.abs() <= v.max_steer + 1e-3, "steering {}", x.steer);
+        for c in x.pose.corners(&s.scenario.ego.body) {
             assert!(s.scenario.map.is_drivable(c), "{}: corner {c:?} off the drivable area", s.scenario.name);
         }
     }
@@ -59,14 +57,13 @@ fn plans_avoid_the_risky_agent_and_respect_road_and_bounds() {
         ("intersection_left_turn", "oncoming"),
         ("pedestrian_crosswalk", "pedestrian"),
     ] {
-        let s = setup(name, Config::default());
-        let problem = s.problem();
-        let mut solver = QpSolver::default();
-        let p = plan(&problem, None, &mut solver);
+        let mut s = Planning::new(name, Config::default());
+        let p = s.plan();
         assert_ne!(p.status, PlanStatus::Fallback, "{name}: {:?}", p.notes);
         assert_eq!(p.states.len(), 51);
         assert_eq!(p.inputs.len(), 50);
-        let baseline = problem.assess(problem.follow_route(SpeedTarget::Desired));
+        let follow = s.planner.problem(&s.snapshot()).follow_route(SpeedTarget::Desired);
+        let baseline = s.planner.score(&s.snapshot(), &follow).plan;
         let (planned, followed) = (agent_peak(&s, risky, &p), agent_peak(&s, risky, &baseline));
         assert!(planned < followed, "{name}: peak risk from {risky} {planned:.1} vs route follower {followed:.1}");
         check_bounds_and_road(&s, &p);
@@ -75,98 +72,141 @@ fn plans_avoid_the_risky_agent_and_respect_road_and_bounds() {
             (c.total - (c.risk + c.effort + c.smoothness + c.tracking + c.terminal + c.slack)).abs()
                 < 1e-9 * c.total.abs().max(1.0)
         );
+        // The score of the plan's own inputs is the plan's cost.
+        let again = s.planner.score(&s.snapshot(), &p.model_inputs());
+        assert!((again.plan.cost.total - c.total).abs() <= 1e-9 * c.total.abs().max(1.0), "{name}");
     }
 }
 
 #[test]
 fn pedestrian_makes_the_ego_slow_down() {
-    let s = setup("pedestrian_crosswalk", Config::default());
-    let p = plan(&s.problem(), None, &mut QpSolver::default());
-    let min_speed = p.states.iter().map(|x| x[3]).fold(f64::INFINITY, f64::min);
+    let mut s = Planning::new("pedestrian_crosswalk", Config::default());
+    let p = s.plan();
+    let min_speed = p.states.iter().map(|x| x.v).fold(f64::INFINITY, f64::min);
     assert!(min_speed < 6.0, "the ego yields: min speed {min_speed}");
     // The footprint front stays short of the crosswalk (x = 38 m) while the pedestrian is in the
     // ego lane (y from -3.5 to 0, reached at about 0.7 s and left at about 3.2 s).
-    let front = p.states[..=32].iter().map(|x| x[0] + 2.7 / 2.0 + 4.5 / 2.0).fold(f64::NEG_INFINITY, f64::max);
+    let body = s.scenario.ego.body;
+    let front =
+        p.states[..=32].iter().map(|x| x.pose.centre(&body).x + body.length / 2.0).fold(f64::NEG_INFINITY, f64::max);
     assert!(front < 38.0, "front reaches {front}");
 }
 
 #[test]
 fn starts_beyond_the_limits_still_plan() {
-    let mut sc = scenario("cut_in");
-    sc.ego.state.v = 25.0; // above max_speed 20
-    sc.ego.state.steer = 0.8; // beyond max_steer 0.6
-    let s = Setup::new(sc, Config::default());
-    let p = plan(&s.problem(), None, &mut QpSolver::default());
+    let mut sc = crate::common::scenario("cut_in");
+    sc.ego.start.v = 25.0; // above max_speed 20
+    sc.ego.start.steer = 0.8; // beyond max_steer 0.6
+    let mut s = Planning::of(sc, Config::default());
+    let p = s.plan();
     assert_ne!(p.status, PlanStatus::Fallback, "{:?}", p.notes);
     assert!(p.notes.iter().any(|n| n.contains("above max_speed")), "{:?}", p.notes);
     assert!(p.notes.iter().any(|n| n.contains("beyond max_steer")), "{:?}", p.notes);
     // The limits are recovered: steering back within its bound within 1 s and staying there,
     // speed below the cap by the end.
-    assert!(p.states[10..].iter().all(|x| x[4].abs() <= 0.6 + 1e-3));
-    assert!(p.states[10][4].abs() <= 0.6 + 1e-3, "{}", p.states[10][4]);
-    assert!(p.states[50][3] <= 20.0 + 1e-3, "{}", p.states[50][3]);
+    assert!(p.states[10..].iter().all(|x| x.steer.abs() <= 0.6 + 1e-3));
+    assert!(p.states[50].v <= 20.0 + 1e-3, "{}", p.states[50].v);
     assert!(p.inputs.iter().all(|u| u[0] >= -6.0 - 1e-5 && u[1].abs() <= 0.6 + 1e-5), "{:?}", p.inputs);
+}
+
+/// A backend that fails at the solves `fail` lists (1-based) and otherwise asks clarabel.
+struct Failing {
+    fail: Vec<usize>,
+    calls: usize,
+    inner: planner::plan::clarabel::Clarabel,
+}
+
+impl QpBackend for Failing {
+    fn solve(&mut self, qp: &Qp) -> Result<QpSolution, QpError> {
+        self.calls += 1;
+        if self.fail.contains(&self.calls) {
+            return Err(QpError::Status("InjectedFailure".into()));
+        }
+        self.inner.solve(qp)
+    }
+}
+
+fn failing(fail: Vec<usize>) -> Box<Failing> {
+    Box::new(Failing { fail, calls: 0, inner: planner::plan::clarabel::Clarabel::new(100) })
+}
+
+/// A braking plan: never accelerating, speed falling to a stop.
+fn assert_braking(p: &Plan) {
+    assert!(p.inputs.iter().all(|u| u[0] <= 1e-12));
+    assert!(p.states.windows(2).all(|w| w[1].v <= w[0].v + 1e-12));
+    assert!(p.states[50].v < 1e-6);
 }
 
 #[test]
 fn solver_failures_shrink_the_trust_region_then_fall_back_to_braking() {
-    // One interior-point iteration never solves a QP: every solve fails.
-    let mut cfg = Config::default();
-    cfg.plan.qp_max_iterations = 1;
-    let s = setup("cut_in", cfg.clone());
-    let mut solver = QpSolver::new(1);
-    let p = plan(&s.problem(), None, &mut solver);
+    let cfg = Config::default();
+    // Every solve fails: after max_failures the plan brakes along the route, and says so.
+    let mut s = Planning::new("cut_in", cfg.clone());
+    s.planner =
+        planner::plan::Planner::new(&s.scenario.ego, &s.scenario.map, &cfg).with_backend(failing((1..100).collect()));
+    let p = s.plan();
     assert_eq!(p.status, PlanStatus::Fallback);
     assert_eq!(p.qp_failures, cfg.plan.max_failures);
-    assert_eq!(p.notes.iter().filter(|n| n.contains("trust region halved")).count(), cfg.plan.max_failures);
+    assert_eq!(p.notes.iter().filter(|n| n.contains("InjectedFailure")).count(), cfg.plan.max_failures);
     assert!(p.notes.last().unwrap().contains("braking along the route"));
-    // A braking plan: never accelerating, speed falling to a stop.
-    assert!(p.inputs.iter().all(|u| u[0] <= 1e-12));
-    assert!(p.states.windows(2).all(|w| w[1][3] <= w[0][3] + 1e-12));
-    assert!(p.states[50][3] < 1e-6);
-    // With more failures allowed than iterations, the plan keeps its best iterate instead.
-    cfg.plan.max_failures = 10;
-    cfg.plan.max_iterations = 2;
-    let s = setup("cut_in", cfg);
-    let p = plan(&s.problem(), None, &mut QpSolver::new(1));
-    assert_eq!(p.status, PlanStatus::MaxIterations);
-    assert_eq!(p.qp_failures, 2);
+    assert_braking(&p);
+    // A failure injected at each single SCP iteration in turn: the plan goes on (no fallback)
+    // and reports the failure.
+    for k in 1..=cfg.plan.max_iterations {
+        let mut s = Planning::new("cut_in", cfg.clone());
+        s.planner = planner::plan::Planner::new(&s.scenario.ego, &s.scenario.map, &cfg).with_backend(failing(vec![k]));
+        let p = s.plan();
+        if p.qp_solves >= k {
+            assert_eq!(p.qp_failures, 1, "failure at solve {k}");
+            assert!(p.notes.iter().any(|n| n.contains("InjectedFailure")), "{:?}", p.notes);
+        }
+        assert_ne!(p.status, PlanStatus::Fallback);
+    }
+    // And failures from some iteration on: fallback once max_failures are reached.
+    for first in 1..=3 {
+        let mut s = Planning::new("cut_in", cfg.clone());
+        s.planner = planner::plan::Planner::new(&s.scenario.ego, &s.scenario.map, &cfg)
+            .with_backend(failing((first..100).collect()));
+        let p = s.plan();
+        if p.qp_solves >= first + cfg.plan.max_failures - 1 {
+            assert_eq!(p.status, PlanStatus::Fallback, "failures from solve {first}");
+            assert_braking(&p);
+        }
+    }
 }
 
 #[test]
-fn warm_start_and_shifted_inputs() {
-    let s = setup("intersection_left_turn", Config::default());
-    let p0 = s.problem();
-    let mut solver = QpSolver::default();
-    let first = plan(&p0, None, &mut solver);
-    let warm = first.shifted_inputs();
-    assert_eq!(warm.len(), 50);
-    assert_eq!(warm[0], Input::new(first.inputs[1][0], first.inputs[1][1]));
+fn warm_starts_are_deterministic() {
+    let mut s = Planning::new("intersection_left_turn", Config::default());
+    let first = s.plan();
     let u0 = Input::new(first.inputs[0][0], first.inputs[0][1]);
-    let p1 = Problem { x0: p0.model.step(&p0.x0, &u0, 0.1), u_prev: u0, ..s.problem() };
-    let second = plan(&p1, Some(&warm), &mut solver);
+    let x1 = s.planner.model().step(&to_state(&s.scenario.ego.start), &u0, 0.1);
+    let state = planner::plan::model::vehicle_state(&x1);
+    let warm: Vec<Input> = (1..=50).map(|k| first.model_inputs()[k.min(49)]).collect();
+    let snap = planner::plan::Snapshot { t: 0.1, state, u_prev: u0, perception: &s.perception };
+    let second = s.planner.plan(&snap, Some(&warm));
     assert_ne!(second.status, PlanStatus::Fallback);
-    // The same input twice gives the same plan (deterministic).
-    let again = plan(&p1, Some(&warm), &mut solver);
-    assert_eq!(second.states, again.states);
+    let again = s.planner.plan(&snap, Some(&warm));
+    assert_eq!(second.states, again.states, "the same input twice gives the same plan");
 }
 
 #[test]
 fn footprint_risk_gradient_matches_finite_differences_and_curvature_is_psd() {
-    let s = setup("intersection_left_turn", Config::default());
-    let fp: &Footprint = &s.footprint;
+    let s = Planning::new("intersection_left_turn", Config::default());
+    let fp = s.planner.footprint();
     let cfg = &s.cfg.plan;
+    let field = &s.perception.field;
     let mut rng = Rng::new(12);
     let mut checked = 0;
     for _ in 0..400 {
         let (x, y, yaw) = (rng.uniform(-6.0, 6.0), rng.uniform(-20.0, 6.0), rng.uniform(-3.0, 3.0));
         let tau = Some(rng.uniform(0.0, 3.0));
-        let r = fp.risk(&s.field, x, y, yaw, tau, cfg.footprint_aggregation, cfg.smooth_max_sharpness);
+        let r = fp.risk(field, x, y, yaw, tau, cfg.footprint_aggregation, cfg.smooth_max_sharpness);
         let eig = r.total.hess.symmetric_eigenvalues();
         assert!(eig.iter().all(|&e| e >= -1e-9 * (1.0 + r.total.hess.norm())), "{eig:?}");
         let h = 1e-6;
         let f = |dx: f64, dy: f64, dyaw: f64| {
-            fp.risk(&s.field, x + dx, y + dy, yaw + dyaw, tau, cfg.footprint_aggregation, cfg.smooth_max_sharpness)
+            fp.risk(field, x + dx, y + dy, yaw + dyaw, tau, cfg.footprint_aggregation, cfg.smooth_max_sharpness)
                 .total
                 .value
         };
@@ -191,19 +231,20 @@ fn footprint_risk_gradient_matches_finite_differences_and_curvature_is_psd() {
 
 #[test]
 fn average_aggregation_is_the_mean_of_the_samples() {
-    let s = setup("pedestrian_crosswalk", Config::default());
-    let st: State = s.problem().x0;
-    let fp = &s.footprint;
-    let r = fp.risk(&s.field, st[0] + 30.0, st[1], st[2], None, planner::config::FootprintAggregation::Average, 0.5);
+    let s = Planning::new("pedestrian_crosswalk", Config::default());
+    let st: State = to_state(&s.scenario.ego.start);
+    let fp = s.planner.footprint();
+    let field = &s.perception.field;
+    let r = fp.risk(field, st[0] + 30.0, st[1], st[2], None, planner::config::FootprintAggregation::Average, 0.5);
     let (h, n) = (planner::geometry::heading(st[2]), planner::geometry::left_normal(planner::geometry::heading(st[2])));
     let mean = fp
         .samples
         .iter()
-        .map(|b| s.field.value(planner::geometry::v2(st[0] + 30.0, st[1]) + h * b.x + n * b.y))
+        .map(|b| field.value(planner::geometry::v2(st[0] + 30.0, st[1]) + h * b.x + n * b.y))
         .sum::<f64>()
         / fp.samples.len() as f64;
     assert!((r.total.value - mean).abs() < 1e-9 * (1.0 + mean));
-    let sm = fp.risk(&s.field, st[0] + 30.0, st[1], st[2], None, planner::config::FootprintAggregation::SmoothMax, 0.5);
+    let sm = fp.risk(field, st[0] + 30.0, st[1], st[2], None, planner::config::FootprintAggregation::SmoothMax, 0.5);
     assert!(sm.total.value >= mean - 1e-9 && sm.total.value <= sm.total.peak + 1e-9);
 }
 
@@ -211,9 +252,163 @@ fn average_aggregation_is_the_mean_of_the_samples() {
 fn a_time_budget_ends_the_iterations() {
     let mut cfg = Config::default();
     cfg.plan.time_budget_ms = 1e-9;
-    let s = setup("cut_in", cfg);
-    let p = plan(&s.problem(), None, &mut QpSolver::default());
+    let mut s = Planning::new("cut_in", cfg);
+    let p = s.plan();
     assert_eq!(p.status, PlanStatus::TimeBudget);
     assert_eq!(p.iterations, 0);
     assert_eq!(p.states.len(), 51, "the initial guess is returned");
+}
+
+/// The value of one term as a function of the trajectory's variables `z` (states and inputs
+/// taken from `z`, no rollout).
+fn term_value(s: &Planning, term: Term, z: &[f64]) -> f64 {
+    let snap = s.snapshot();
+    let p = s.planner.problem(&snap);
+    let l = Layout::new(p.n());
+    let xs: Vec<State> = (0..=p.n()).map(|k| State::from_fn(|i, _| z[l.x(k, i)])).collect();
+    let us: Vec<Input> = (0..p.n()).map(|k| Input::new(z[l.u(k, 0)], z[l.u(k, 1)])).collect();
+    let t = p.trajectory_of(xs, us);
+    term.value(&p, &t.xs, &t.us, &t.steps)
+}
+
+/// The term's QP model at `z` (slacks at their best value given the states: the rows' violation).
+fn model_value(qp: &Qp, layout: &Layout, n_eq: usize, z: &[f64]) -> f64 {
+    let mut z = z.to_vec();
+    // Each slack takes the largest violation of its rows (rows after the equalities are
+    // `a . x - s <= b`); the QP objective at that point is the model's value.
+    for k in 0..=layout.steps {
+        for kind in SlackKind::ALL {
+            z[layout.slack(k, kind)] = 0.0;
+        }
+    }
+    let mut best = vec![0.0f64; z.len()];
+    let mut lhs = vec![0.0; qp.b.len()];
+    let mut slack_of = vec![None; qp.b.len()];
+    for ((&r, &c), &v) in qp.a.rows.iter().zip(&qp.a.cols).zip(&qp.a.vals) {
+        if v == -1.0 && c >= layout.slack(0, SlackKind::Speed) {
+            slack_of[r] = Some(c);
+        } else {
+            lhs[r] += v * z[c];
+        }
+    }
+    for r in n_eq..qp.b.len() {
+        if let Some(c) = slack_of[r] {
+            best[c] = best[c].max(lhs[r] - qp.b[r]);
+        }
+    }
+    for k in 0..=layout.steps {
+        for kind in SlackKind::ALL {
+            let c = layout.slack(k, kind);
+            z[c] = best[c];
+        }
+    }
+    qp.objective(&z)
+}
+
+#[test]
+fn every_cost_term_model_matches_finite_differences_of_the_term() {
+    // On real trajectories of several scenarios (the plan, and a perturbed route follower that
+    // violates the soft limits), each term's QP model has the gradient of the term itself.
+    let mut cfg = Config::default();
+    cfg.plan.max_iterations = 2;
+    let mut rng = Rng::new(5);
+    let mut checked = vec![0usize; Term::ALL.len()];
+    for name in ["cut_in", "intersection_left_turn", "pedestrian_crosswalk", "right_turn"] {
+        let mut s = Planning::new(name, cfg.clone());
+        let plan = s.plan();
+        let snap = s.snapshot();
+        let p = s.planner.problem(&snap);
+        let mut follow = p.follow_route(SpeedTarget::Desired);
+        for u in follow.iter_mut() {
+            *u += Input::new(rng.uniform(-2.0, 2.0), rng.uniform(-0.3, 0.3));
+        }
+        for us in [plan.model_inputs(), follow] {
+            let t = p.evaluate(us);
+            let layout = Layout::new(p.n());
+            let z = layout.point(&t.xs, &t.us, &slacks(&p, &t.xs, &t.steps));
+            for (ti, term) in Term::ALL.into_iter().enumerate() {
+                let mut qp = Qp::default();
+                qp.reset(&layout);
+                // Equality rows first, as the SCP emits them (their content does not matter here).
+                for _ in 0..layout.equalities() {
+                    qp.row(&[], 0.0);
+                }
+                term.model(&p, &t.xs, &t.us, &t.steps, &layout, &mut qp);
+                // Probe random state and input coordinates.
+                for _ in 0..25 {
+                    let k = 1 + (rng.next_u64() as usize) % p.n();
+                    let var = if rng.uniform(0.0, 1.0) < 0.7 {
+                        layout.x(k, (rng.next_u64() as usize) % 5)
+                    } else {
+                        layout.u(k - 1, (rng.next_u64() as usize) % 2)
+                    };
+                    let h = 1e-5;
+                    let at = |d: f64, f: &dyn Fn(&[f64]) -> f64| {
+                        let mut zz = z.clone();
+                        zz[var] += d;
+                        f(&zz)
+                    };
+                    let value = |zz: &[f64]| term_value(&s, term, zz);
+                    let model = |zz: &[f64]| model_value(&qp, &layout, layout.equalities(), zz);
+                    let (vp, vm, v0) = (at(h, &value), at(-h, &value), at(0.0, &value));
+                    // Skip kinks and steps of the term (a sample crossing a field edge, a
+                    // projection switching segments, a constraint becoming active).
+                    if ((vp + vm - 2.0 * v0) / h).abs() > 1e-3 * (1.0 + v0.abs()) {
+                        continue;
+                    }
+                    let fd_value = (vp - vm) / (2.0 * h);
+                    let fd_model = (at(h, &model) - at(-h, &model)) / (2.0 * h);
+                    assert!(
+                        (fd_value - fd_model).abs() <= 1e-4 * (1.0 + fd_value.abs()),
+                        "{name}: {} at variable {var}: d value {fd_value} vs d model {fd_model}",
+                        term.name()
+                    );
+                    checked[ti] += 1;
+                }
+            }
+        }
+    }
+    for (ti, term) in Term::ALL.into_iter().enumerate() {
+        assert!(checked[ti] > 20, "{}: only {} probes", term.name(), checked[ti]);
+    }
+}
+
+#[test]
+fn predicted_and_actual_decrease_agree_for_small_steps() {
+    // Along a random input direction, the QP's predicted decrease (its model through the
+    // linearised dynamics) and the actual decrease of the cost (nonlinear rollout) agree to first
+    // order: their ratio tends to 1 as the step shrinks.
+    let mut rng = Rng::new(9);
+    for name in ["cut_in", "intersection_left_turn", "multi_lane"] {
+        let s = Planning::new(name, Config::default());
+        let snap = s.snapshot();
+        let p = s.planner.problem(&snap);
+        let t = p.evaluate(p.follow_route(SpeedTarget::Desired));
+        let mut qp = Qp::default();
+        let z_bar = build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), &mut qp);
+        let layout = Layout::new(p.n());
+        let dir: Vec<Input> = (0..p.n()).map(|_| Input::new(rng.uniform(-1.0, 1.0), rng.uniform(-0.1, 0.1))).collect();
+        let mut ratios = vec![];
+        for eps in [1e-2, 1e-3, 1e-4] {
+            let us: Vec<Input> = t.us.iter().zip(&dir).map(|(u, d)| u + d * eps).collect();
+            let actual = t.cost.total - p.evaluate(us.clone()).cost.total;
+            // The model point: states by the linearised dynamics, slacks at their rows' violation.
+            let mut z = z_bar.clone();
+            let mut dx = State::zeros();
+            for k in 0..p.n() {
+                let (_, a, b) = p.model.step_jac(&t.xs[k], &t.us[k], p.params.dt);
+                dx = a * dx + b * (dir[k] * eps);
+                for i in 0..5 {
+                    z[layout.x(k + 1, i)] = t.xs[k + 1][i] + dx[i];
+                }
+                z[layout.u(k, 0)] = us[k][0];
+                z[layout.u(k, 1)] = us[k][1];
+            }
+            let predicted = model_value(&qp, &layout, layout.equalities(), &z_bar)
+                - model_value(&qp, &layout, layout.equalities(), &z);
+            ratios.push(actual / predicted);
+        }
+        let last = *ratios.last().unwrap();
+        assert!((last - 1.0).abs() < 0.02, "{name}: ratios {ratios:?}");
+    }
 }

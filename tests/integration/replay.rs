@@ -4,7 +4,6 @@
 
 use planner::config::Config;
 use planner::geometry::v2;
-use planner::plan::setup::Setup;
 use planner::plan::SpeedTarget;
 use planner::scene::{Agent, AgentClass, AgentState, Track};
 use planner::sim::contact::{overlaps, Box2};
@@ -32,7 +31,7 @@ fn the_ego_yields_to_the_cut_in() {
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     assert!(r.min_distance.value > 1.0, "{:?}", r.min_distance);
     // The cutter merges between 0.8 s and 2.3 s: the ego has slowed well below its 13 m/s by then.
-    let v_at_merge = trace.steps.iter().filter(|s| s.t <= 2.3).map(|s| s.v).fold(f64::INFINITY, f64::min);
+    let v_at_merge = trace.steps.iter().filter(|s| s.t <= 2.3).map(|s| s.state.v).fold(f64::INFINITY, f64::min);
     assert!(v_at_merge < 10.0, "{v_at_merge}");
 }
 
@@ -42,11 +41,13 @@ fn the_ego_yields_to_the_pedestrian() {
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     assert!(r.min_distance.value > 1.0, "{:?}", r.min_distance);
     // Speed drops before the crosswalk (x = 38 m at the footprint front).
-    let before: Vec<f64> = trace.steps.iter().filter(|s| s.x + 2.25 < 38.0).map(|s| s.v).collect();
+    let front = |k: usize| trace.centre(k).x + 2.25;
+    let before: Vec<f64> =
+        (0..trace.steps.len()).filter(|&k| front(k) < 38.0).map(|k| trace.steps[k].state.v).collect();
     let min_before = before.iter().cloned().fold(f64::INFINITY, f64::min);
     assert!(min_before < 6.0, "min speed before the crosswalk {min_before}");
     // It is still short of the crosswalk while the walker is in its lane (until about 3.2 s).
-    assert!(trace.steps.iter().filter(|s| s.t <= 3.2).all(|s| s.x + 2.25 < 38.0));
+    assert!((0..trace.steps.len()).filter(|&k| trace.steps[k].t <= 3.2).all(|k| front(k) < 38.0));
 }
 
 /// The cut-in road with only a car standing in the ego lane 60 m ahead.
@@ -67,31 +68,31 @@ fn stopped_car_scenario() -> planner::scene::Scenario {
 fn a_stopped_car_that_the_route_follower_hits_is_avoided() {
     let sc = stopped_car_scenario();
     // Following the route at the desired speed runs into it.
-    let setup = Setup::new(sc.clone(), Config::default());
-    let problem = setup.problem();
-    let follow = problem.assess(problem.follow_route(SpeedTarget::Desired));
+    let s = crate::common::Planning::of(sc.clone(), Config::default());
+    let follow = s.planner.problem(&s.snapshot()).follow_route(SpeedTarget::Desired);
+    let follow = s.planner.score(&s.snapshot(), &follow).plan;
     let car = Box2 { c: v2(60.0, 0.0), yaw: 0.0, length: 4.5, width: 1.8 };
-    let hits = follow.states.iter().any(|x| {
-        overlaps(&Box2 { c: setup.footprint.center(x[0], x[1], x[2]), yaw: x[2], length: 4.5, width: 1.8 }, &car)
-    });
+    let body = sc.ego.body;
+    let hits = follow
+        .states
+        .iter()
+        .any(|x| overlaps(&Box2 { c: x.pose.centre(&body), yaw: x.pose.yaw, length: 4.5, width: 1.8 }, &car));
     assert!(hits, "the route follower reaches the stopped car");
     // The closed loop stops behind it.
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     assert!(r.collision.is_none(), "{:?}", r.collision);
     assert!(r.min_distance.value > 0.3, "{:?}", r.min_distance);
-    let last = trace.steps.last().unwrap();
-    assert!(last.x + 2.25 < 60.0 - 2.25, "the ego stays behind the car: front at {}", last.x + 2.25);
-    assert!(last.v < 2.0, "and has all but stopped: {}", last.v);
+    let (last, front) = (trace.steps.last().unwrap(), trace.centre(trace.steps.len() - 1).x + 2.25);
+    assert!(front < 60.0 - 2.25, "the ego stays behind the car: front at {front}");
+    assert!(last.state.v < 2.0, "and has all but stopped: {}", last.state.v);
 }
 
 #[test]
-fn reports_are_deterministic_apart_from_wall_clock() {
+fn reports_are_deterministic() {
     let sc = scenario("intersection_left_turn");
     let run = || {
         let (r, _) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
-        let mut v = serde_json::to_value(&r).unwrap();
-        v.as_object_mut().unwrap().remove("wall_clock");
-        serde_json::to_string(&v).unwrap()
+        serde_json::to_string(&r).unwrap()
     };
     assert_eq!(run(), run());
 }
@@ -99,12 +100,13 @@ fn reports_are_deterministic_apart_from_wall_clock() {
 #[test]
 fn reactive_agents_and_sparse_replanning_run() {
     let sc = scenario("cut_in");
-    let (r, _) = replay(&sc, &Config::default(), &ReplayOptions { replan_every: 1, reactive: true }, "t").unwrap();
+    let opts = ReplayOptions { reactive: true, ..ReplayOptions::default() };
+    let (r, _) = replay(&sc, &Config::default(), &opts, "t").unwrap();
     assert!(r.collision.is_none(), "{:?}", r.collision);
     let (r2, trace) = replay(
         &scenario("intersection_left_turn"),
         &Config::default(),
-        &ReplayOptions { replan_every: 3, reactive: false },
+        &ReplayOptions { replan_every: Some(3), ..ReplayOptions::default() },
         "t",
     )
     .unwrap();
@@ -114,9 +116,61 @@ fn reactive_agents_and_sparse_replanning_run() {
 }
 
 #[test]
-fn mismatched_time_steps_are_rejected() {
+fn a_plan_step_other_than_the_scenario_step_closes_the_loop() {
+    // The scenario steps at 0.1 s; the MPC at 0.2 s over the same 5 s, replanning every 0.2 s: the
+    // inputs between two plans are the plan's, held over each scenario step.
     let mut cfg = Config::default();
     cfg.plan.dt = 0.2;
-    let e = replay(&scenario("cut_in"), &cfg, &ReplayOptions::default(), "x.toml").unwrap_err();
-    assert!(e.to_string().contains("plan.dt"), "{e}");
+    cfg.plan.steps = 25;
+    let (r, trace) = replay(&scenario("cut_in"), &cfg, &ReplayOptions::default(), "x.toml").unwrap();
+    assert!(r.collision.is_none(), "{:?}", r.collision);
+    assert_eq!(r.replans, trace.steps.len().div_ceil(2) - if trace.steps.len() % 2 == 1 { 1 } else { 0 });
+    // Between replans the applied input is the plan's first input: constant over 0.2 s.
+    for w in trace.steps.windows(2) {
+        if w[0].replanned && !w[1].replanned {
+            assert!((w[0].accel - w[1].accel).abs() < 1e-9 || w[1].state.v < 1e-3, "{:?}", (w[0].accel, w[1].accel));
+        }
+    }
+}
+
+/// Every file under `dir` (relative path, bytes), timing files left out.
+fn outputs(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if !p.file_name().unwrap().to_string_lossy().starts_with("timing") {
+                out.insert(p.strip_prefix(dir).unwrap().display().to_string(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_batch_gives_the_same_files_on_one_and_two_threads() {
+    // Each shipped scenario replayed twice (once per batch), on 1 and on 2 threads: every report,
+    // log, picture and summary is byte-identical; only the timing files differ.
+    let base = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("determinism");
+    let _ = std::fs::remove_dir_all(&base);
+    let run = |threads: &str| {
+        let out = base.join(format!("threads-{threads}"));
+        let r = std::process::Command::new(env!("CARGO_BIN_EXE_planner"))
+            .args(["replay", "--scenarios", "scenarios", "--threads", threads, "--out"])
+            .arg(&out)
+            .current_dir(crate::common::root())
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        outputs(&out)
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert!(one.len() >= 5 * 4 + 2, "{:?}", one.keys().collect::<Vec<_>>());
+    assert_eq!(one.keys().collect::<Vec<_>>(), two.keys().collect::<Vec<_>>());
+    for (name, bytes) in &one {
+        assert!(bytes == &two[name], "{name} differs between the runs");
+    }
 }

@@ -1,0 +1,78 @@
+//! Initial guesses for the SCP: a route follower (pure pursuit on the reference with a speed
+//! controller), and, when following at the desired speed breaks the risk budget or touches an
+//! agent, stopping short of the first step that does (the yielding alternative). A local method
+//! cannot switch between passing and yielding itself, so it starts from the cheaper.
+
+use super::model::{Input, V, YAW};
+use super::problem::Problem;
+use super::trajectory::Trajectory;
+use crate::geometry::{wrap_angle, Vec2};
+
+/// Speed behaviour of the route follower.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedTarget {
+    /// Track the desired speed (capped on curves).
+    Desired,
+    /// Brake to a stop at the fallback deceleration.
+    Brake,
+    /// Come to a stop within this distance [m].
+    StopWithin(f64),
+}
+
+impl Problem<'_> {
+    /// Inputs of the route follower: pure pursuit on the reference and a proportional speed
+    /// controller toward the target.
+    pub fn follow_route(&self, target: SpeedTarget) -> Vec<Input> {
+        let (p, v) = (self.params, self.vehicle);
+        let mut x = self.x0;
+        let mut travelled = 0.0;
+        let mut us = Vec::with_capacity(self.n());
+        for _ in 0..self.n() {
+            let c = self.footprint.center(x[0], x[1], x[YAW]);
+            let rp = self.profile.project(c);
+            let v_ref = self.v_ref(rp.s).0;
+            let look = (2.0 + 0.8 * x[V]).max(4.0);
+            let goal = self.profile.reference.point_at(rp.s + look);
+            let rel = goal - Vec2::new(x[0], x[1]);
+            let alpha = wrap_angle(rel.y.atan2(rel.x) - x[YAW]);
+            let steer_goal = (2.0 * self.model.wheelbase * alpha.sin() / rel.norm().max(1e-3))
+                .atan()
+                .clamp(-v.max_steer, v.max_steer);
+            let w = ((steer_goal - x[4]) / p.dt).clamp(-v.max_steer_rate, v.max_steer_rate);
+            let brake = |v_goal: f64| ((v_goal - x[V]) / p.dt).clamp(-p.fallback_decel, 0.0);
+            let a = match target {
+                SpeedTarget::Desired => (v_ref - x[V]).clamp(v.min_accel, v.max_accel),
+                SpeedTarget::Brake => brake(0.0),
+                SpeedTarget::StopWithin(dist) => {
+                    // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
+                    let left = (dist - travelled).max(0.0);
+                    let b = (x[V] * x[V] / (2.0 * (dist - travelled).max(0.5))).clamp(0.5, -v.min_accel);
+                    let v_goal = (2.0 * b * left).sqrt().min(v_ref);
+                    ((v_goal - x[V]) / p.dt).clamp(v.min_accel, v.max_accel)
+                }
+            };
+            let u = Input::new(a, w);
+            let next = self.model.step(&x, &u, p.dt);
+            travelled += (next.fixed_rows::<2>(0) - x.fixed_rows::<2>(0)).norm();
+            x = next;
+            us.push(u);
+        }
+        us
+    }
+
+    /// The route follower at the desired speed, and, if that breaks the risk budget or touches an
+    /// agent, the stop short of the first step that does.
+    pub fn initial_guesses(&self) -> Vec<Trajectory> {
+        let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
+        let first_over =
+            go.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget || d.intrusion > 0.0);
+        let mut out = vec![];
+        if let Some(k) = first_over {
+            let dist: f64 =
+                go.xs.windows(2).take(k).map(|w| (w[1].fixed_rows::<2>(0) - w[0].fixed_rows::<2>(0)).norm()).sum();
+            out.push(self.evaluate(self.follow_route(SpeedTarget::StopWithin((dist - 1.0).max(0.0)))));
+        }
+        out.push(go);
+        out
+    }
+}

@@ -1,0 +1,151 @@
+//! The planner: owns what stays fixed over a run (footprint, route profile, limits, the QP
+//! backend) and plans from a [`Snapshot`].
+
+use super::clarabel::Clarabel;
+use super::footprint::Footprint;
+use super::layout::SlackKind;
+use super::model::{to_state, Bicycle, Input};
+use super::problem::Problem;
+use super::profile::RouteProfile;
+use super::qp::QpBackend;
+use super::scp::{optimise, Plan, PlanStatus};
+use super::snapshot::Snapshot;
+use super::speed::speed_target;
+use super::terms::slacks;
+use crate::config::{Config, PlanParams, VehicleParams};
+use crate::scene::{Ego, Map};
+
+/// The risk-aware MPC of one ego vehicle.
+pub struct Planner {
+    ego: Ego,
+    params: PlanParams,
+    vehicle: VehicleParams,
+    model: Bicycle,
+    footprint: Footprint,
+    profile: RouteProfile,
+    backend: Box<dyn QpBackend>,
+}
+
+impl Planner {
+    /// The planner of `ego` on `map` with the clarabel backend.
+    pub fn new(ego: &Ego, map: &Map, cfg: &Config) -> Planner {
+        let p = &cfg.plan;
+        let b = &ego.body;
+        Planner {
+            ego: ego.clone(),
+            params: p.clone(),
+            vehicle: vehicle_limits(&cfg.vehicle, ego),
+            model: Bicycle { wheelbase: b.wheelbase },
+            footprint: Footprint::new(
+                b.length,
+                b.width,
+                b.rear_offset,
+                p.footprint_samples_long,
+                p.footprint_samples_lat,
+            ),
+            profile: RouteProfile::new(map, &ego.reference, cfg.vehicle.comfort_lat_accel),
+            backend: Box::new(Clarabel::new(p.qp_max_iterations)),
+        }
+    }
+
+    /// The same planner solving its QPs with `backend`.
+    pub fn with_backend(mut self, backend: Box<dyn QpBackend>) -> Planner {
+        self.backend = backend;
+        self
+    }
+
+    pub fn footprint(&self) -> &Footprint {
+        &self.footprint
+    }
+    pub fn profile(&self) -> &RouteProfile {
+        &self.profile
+    }
+    pub fn params(&self) -> &PlanParams {
+        &self.params
+    }
+    /// The config's vehicle limits tightened by the ego's own.
+    pub fn vehicle(&self) -> &VehicleParams {
+        &self.vehicle
+    }
+    pub fn model(&self) -> &Bicycle {
+        &self.model
+    }
+
+    /// The speed aimed for at the snapshot.
+    pub fn desired_speed(&self, snap: &Snapshot) -> f64 {
+        let c = snap.state.pose.centre(&self.ego.body);
+        speed_target(&self.ego, snap.t, self.ego.reference.project(c).s)
+    }
+
+    /// The planning problem of a snapshot.
+    pub fn problem<'a>(&'a self, snap: &'a Snapshot) -> Problem<'a> {
+        let x0 = to_state(&snap.state);
+        let field = snap.perception.field.as_ref();
+        Problem {
+            x0,
+            u_prev: snap.u_prev,
+            model: self.model,
+            footprint: &self.footprint,
+            profile: &self.profile,
+            desired_speed: self.desired_speed(snap),
+            field,
+            obstacles: &snap.perception.obstacles,
+            ahead: Problem::ahead_mask(field, &self.footprint, &x0, |a| snap.perception.position(a)),
+            vehicle: &self.vehicle,
+            params: &self.params,
+        }
+    }
+
+    /// Plans from `snap`, warm-started from `warm` inputs (else from the initial guesses).
+    pub fn plan(&mut self, snap: &Snapshot, warm: Option<&[Input]>) -> Plan {
+        let Planner { ego, params, vehicle, model, footprint, profile, backend } = self;
+        let x0 = to_state(&snap.state);
+        let field = snap.perception.field.as_ref();
+        let c = snap.state.pose.centre(&ego.body);
+        let problem = Problem {
+            x0,
+            u_prev: snap.u_prev,
+            model: *model,
+            footprint,
+            profile,
+            desired_speed: speed_target(ego, snap.t, ego.reference.project(c).s),
+            field,
+            obstacles: &snap.perception.obstacles,
+            ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
+            vehicle,
+            params,
+        };
+        optimise(&problem, warm, backend.as_mut())
+    }
+
+    /// The planner's objective and constraint violations of given inputs from the snapshot:
+    /// exactly the cost the SCP minimises (inputs beyond their hard bounds are clamped first).
+    pub fn score(&self, snap: &Snapshot, inputs: &[Input]) -> Score {
+        let problem = self.problem(snap);
+        let t = problem.evaluate(inputs.to_vec());
+        let clamped = t.us.iter().zip(inputs).any(|(a, b)| a != b);
+        let per_step = slacks(&problem, &t.xs, &t.steps);
+        let violations = SlackKind::ALL.iter().map(|k| (*k, per_step.iter().map(|s| s[k.index()]).collect())).collect();
+        Score { plan: Plan::of(&t, PlanStatus::MaxIterations, (0, 0, 0), vec![]), violations, clamped }
+    }
+}
+
+/// The planner's verdict on given inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Score {
+    /// The trajectory and its cost, term by term, reported like a plan (no SCP iterations).
+    pub plan: Plan,
+    /// Each soft constraint's violation per state (0 ..= N; 0 = satisfied).
+    pub violations: Vec<(SlackKind, Vec<f64>)>,
+    /// Whether an input lay beyond its hard bounds.
+    pub clamped: bool,
+}
+
+/// The config's vehicle limits, tightened by the ego vehicle's own steering limits.
+pub fn vehicle_limits(cfg: &VehicleParams, ego: &Ego) -> VehicleParams {
+    VehicleParams {
+        max_steer: ego.max_steer.map_or(cfg.max_steer, |m| m.min(cfg.max_steer)),
+        max_steer_rate: ego.max_steer_rate.map_or(cfg.max_steer_rate, |m| m.min(cfg.max_steer_rate)),
+        ..cfg.clone()
+    }
+}

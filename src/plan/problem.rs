@@ -1,0 +1,216 @@
+//! One planning problem, and per state everything the cost terms and their models read: footprint
+//! risk, route projection, corridor, references, steering bound, keep-out pairs.
+
+use nalgebra::Vector3;
+
+use super::footprint::{Footprint, FootprintRisk};
+use super::model::{Bicycle, Input, State, STEER, V, YAW};
+use super::obstacles::{cover, Obstacles};
+use super::profile::{RoutePoint, RouteProfile};
+use crate::config::{PlanParams, VehicleParams};
+use crate::field::Field;
+use crate::geometry::{heading, wrap_angle, Vec2};
+
+/// Collision rows per step in the QP (the most critical ego-agent circle pairs).
+pub const COLLISION_ROWS: usize = 2;
+/// Pairs farther apart than this [m] get no row.
+const COLLISION_REACH: f64 = 6.0;
+
+/// One planning problem: everything the optimiser reads.
+pub struct Problem<'a> {
+    /// Initial state (rear axle).
+    pub x0: State,
+    /// The input applied in the previous cycle (for the smoothness term).
+    pub u_prev: Input,
+    pub model: Bicycle,
+    pub footprint: &'a Footprint,
+    pub profile: &'a RouteProfile,
+    pub desired_speed: f64,
+    pub field: &'a Field,
+    /// Predicted agent occupancy per step (kept out of with a margin).
+    pub obstacles: &'a Obstacles,
+    /// Which of the field's agents the risk budget covers (indexed like `field.agents`): those not
+    /// more than one and a half ego lengths behind the ego at the planning instant. Risk from
+    /// traffic behind stays in the cost but does not push the ego.
+    pub ahead: Vec<bool>,
+    pub vehicle: &'a VehicleParams,
+    pub params: &'a PlanParams,
+}
+
+/// A linearised keep-out pair: ego circle against an agent circle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepOut {
+    /// Offset of the ego circle ahead of the rear axle [m].
+    pub offset: f64,
+    /// Unit normal from the agent circle to the ego circle.
+    pub normal: Vec2,
+    pub agent: Vec2,
+    /// Required centre distance: radii plus margin.
+    pub clearance: f64,
+}
+
+/// Per-state data at a trajectory's states.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepData {
+    pub risk: FootprintRisk,
+    pub rp: RoutePoint,
+    /// Lateral offset of the footprint centre and its gradient in (x, y, yaw).
+    pub e: f64,
+    pub e_grad: Vector3<f64>,
+    /// Gradient of the centre's station along the route in (x, y, yaw).
+    pub s_grad: Vector3<f64>,
+    /// Allowed lateral offsets of the centre and their slopes along the route.
+    pub e_lo: (f64, f64),
+    pub e_hi: (f64, f64),
+    /// Reference heading (unwrapped to the state's yaw), speed and the speed's slope along the route.
+    pub yaw_ref: f64,
+    pub v_ref: (f64, f64),
+    /// Steering bound at the state's speed and its derivative in speed.
+    pub steer_bound: (f64, f64),
+    /// The most critical keep-out pairs (at most [`COLLISION_ROWS`]) and the worst intrusion.
+    pub keep_out: Vec<KeepOut>,
+    pub intrusion: f64,
+}
+
+impl Problem<'_> {
+    pub fn n(&self) -> usize {
+        self.params.steps
+    }
+
+    /// The risk budget's agent mask for an ego at `x0` (see [`Problem::ahead`]): the field's agents
+    /// whose position (from `position`, by scenario agent index) is not behind the ego.
+    pub fn ahead_mask(
+        field: &Field,
+        footprint: &Footprint,
+        x0: &State,
+        position: impl Fn(usize) -> Option<Vec2>,
+    ) -> Vec<bool> {
+        let c = footprint.center(x0[0], x0[1], x0[YAW]);
+        let h = heading(x0[YAW]);
+        let behind = -1.5 * footprint.length;
+        field.agents.iter().map(|a| position(a.agent).is_none_or(|p| (p - c).dot(&h) > behind)).collect()
+    }
+
+    /// The steering bound at speed `v` and its derivative: the vehicle's, tightened so that the
+    /// lateral acceleration `v^2 tan(steer) / L` stays within `max_lat_accel`.
+    pub fn steer_bound(&self, v: f64) -> (f64, f64) {
+        let a = self.vehicle.max_lat_accel * self.model.wheelbase;
+        let v2 = (v * v).max(1e-6);
+        let lat = (a / v2).atan();
+        if self.vehicle.max_steer <= lat {
+            return (self.vehicle.max_steer, 0.0);
+        }
+        // d/dv atan(a / v^2) = -2 a v / (v^4 + a^2) (zero where v^2 is clamped).
+        let d = if v * v > 1e-6 { -2.0 * a * v / (v2 * v2 + a * a) } else { 0.0 };
+        (lat, d)
+    }
+
+    /// The speed reference at station `s`: the desired speed, capped on curves and by the limit.
+    pub fn v_ref(&self, s: f64) -> (f64, f64) {
+        let (cap, slope) = self.profile.speed_cap_slope(s);
+        let others = self.desired_speed.min(self.vehicle.max_speed);
+        if cap < others {
+            (cap, slope)
+        } else {
+            (others, 0.0)
+        }
+    }
+
+    /// Data of state `x` at step `k`.
+    pub fn step_data(&self, k: usize, x: &State) -> StepData {
+        let p = self.params;
+        let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
+        let risk = self.footprint.risk_selected(
+            self.field,
+            x[0],
+            x[1],
+            x[YAW],
+            tau,
+            Some(&self.ahead),
+            p.footprint_aggregation,
+            p.smooth_max_sharpness,
+        );
+        let c = self.footprint.center(x[0], x[1], x[YAW]);
+        let rp = self.profile.project(c);
+        let e = rp.normal.dot(&(c - rp.point));
+        // dc/dyaw = offset * (-sin, cos).
+        let dc_dyaw = Vec2::new(-x[YAW].sin(), x[YAW].cos()) * self.footprint.center_offset;
+        let e_grad = Vector3::new(rp.normal.x, rp.normal.y, rp.normal.dot(&dc_dyaw));
+        let s_grad = if rp.interior {
+            Vector3::new(rp.tangent.x, rp.tangent.y, rp.tangent.dot(&dc_dyaw))
+        } else {
+            Vector3::zeros()
+        };
+        let ((left, dl), (right, dr)) = self.profile.extents_slope(rp.s);
+        let half = self.footprint.width / 2.0 + p.road_margin;
+        let (mut e_lo, mut e_hi) = ((right + half, dr), (left - half, dl));
+        if e_lo.0 > e_hi.0 {
+            let mid = ((e_lo.0 + e_hi.0) / 2.0, (e_lo.1 + e_hi.1) / 2.0);
+            (e_lo, e_hi) = (mid, mid);
+        }
+        let yaw_ref = x[YAW] + wrap_angle(rp.heading - x[YAW]);
+        let (keep_out, intrusion) = self.keep_out(k, x);
+        StepData {
+            risk,
+            rp,
+            e,
+            e_grad,
+            s_grad,
+            e_lo,
+            e_hi,
+            yaw_ref,
+            v_ref: self.v_ref(rp.s),
+            steer_bound: self.steer_bound(x[V]),
+            keep_out,
+            intrusion,
+        }
+    }
+
+    /// The keep-out pairs of state `x` at step `k`: the [`COLLISION_ROWS`] closest (within reach),
+    /// and the largest intrusion of any pair.
+    fn keep_out(&self, k: usize, x: &State) -> (Vec<KeepOut>, f64) {
+        let Some(circles) = self.obstacles.steps.get(k) else { return (vec![], 0.0) };
+        if circles.is_empty() {
+            return (vec![], 0.0);
+        }
+        let (offsets, r_ego) = cover(self.footprint.length, self.footprint.width);
+        let h = heading(x[YAW]);
+        let mut pairs: Vec<(f64, KeepOut)> = Vec::new();
+        let mut intrusion: f64 = 0.0;
+        for o in &offsets {
+            let offset = self.footprint.center_offset + o;
+            let c = Vec2::new(x[0], x[1]) + h * offset;
+            for a in circles {
+                let d = c - a.c;
+                let dist = d.norm();
+                let clearance = r_ego + a.r + self.params.collision_margin;
+                intrusion = intrusion.max(clearance - dist);
+                if dist - clearance < COLLISION_REACH {
+                    let normal = if dist > 1e-6 { d / dist } else { -h };
+                    pairs.push((dist - clearance, KeepOut { offset, normal, agent: a.c, clearance }));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        (pairs.into_iter().take(COLLISION_ROWS).map(|p| p.1).collect(), intrusion.max(0.0))
+    }
+
+    /// Notes on soft limits already broken at the start.
+    pub fn start_notes(&self) -> Vec<String> {
+        let (x0, veh) = (&self.x0, self.vehicle);
+        let mut notes = Vec::new();
+        if x0[V] > veh.max_speed {
+            notes.push(format!(
+                "start speed {:.2} m/s is above max_speed {:.2}: the limit is soft until it is met",
+                x0[V], veh.max_speed
+            ));
+        }
+        if x0[STEER].abs() > veh.max_steer {
+            notes.push(format!(
+                "start steering {:.3} rad is beyond max_steer {:.3}: the limit is soft until it is met",
+                x0[STEER], veh.max_steer
+            ));
+        }
+        notes
+    }
+}

@@ -1,0 +1,58 @@
+//! What the ego knows at one planning instant: the other agents' predictions from their tracks up
+//! to now, the field they make, and the circles to keep out of; with the ego's own state.
+
+use std::sync::Arc;
+
+use super::model::Input;
+use super::obstacles::Obstacles;
+use crate::config::Config;
+use crate::field::Field;
+use crate::geometry::Vec2;
+use crate::predict::{predict_all, FilePredictions, Prediction};
+use crate::scene::{Agent, Scenario, VehicleState};
+
+/// The perceived world at one instant.
+#[derive(Debug, Clone)]
+pub struct Perception {
+    /// Time of the observation [s].
+    pub t: f64,
+    pub predictions: Vec<Prediction>,
+    /// The field of the predictions, with the road seen from the ego's route.
+    pub field: Arc<Field>,
+    /// Keep-out circles of the likely modes, per plan step.
+    pub obstacles: Obstacles,
+}
+
+impl Perception {
+    /// Predicts `agents` (the scenario's own, or a simulated version of them) from what is known
+    /// at `t` and builds the field and the keep-out circles.
+    pub fn observe(
+        scenario: &Scenario,
+        agents: &[Agent],
+        t: f64,
+        cfg: &Config,
+        file: Option<&FilePredictions>,
+    ) -> Perception {
+        let predictions = predict_all(&scenario.map, agents, t, &cfg.prediction, file);
+        let field = Field::of_scenario(scenario, agents, &predictions, cfg);
+        field.prepare_point_queries();
+        let p = &cfg.plan;
+        let obstacles = Obstacles::from_predictions(agents, &predictions, p.steps, p.dt, p.collision_min_probability);
+        Perception { t, predictions, field: Arc::new(field), obstacles }
+    }
+
+    /// Where agent `i` (scenario index) was observed, if it was.
+    pub fn position(&self, agent: usize) -> Option<Vec2> {
+        self.predictions.iter().find(|p| p.agent == agent).map(|p| p.state.pos)
+    }
+}
+
+/// One planning instant: the perception and the ego's own state.
+#[derive(Debug, Clone, Copy)]
+pub struct Snapshot<'a> {
+    pub t: f64,
+    pub state: VehicleState,
+    /// The input applied in the previous cycle (for the smoothness term).
+    pub u_prev: Input,
+    pub perception: &'a Perception,
+}
