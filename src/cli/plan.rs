@@ -66,6 +66,11 @@ struct DumpedProblem<'a> {
     /// The risk field on the ego-centred grid, row-major from the lower-left corner.
     field_grid: Grid,
     field: Vec<f64>,
+    /// The inputs the SCP starts from (the cheapest initial guess), for a solver to start alike.
+    initial_guess: Vec<[f64; 2]>,
+    /// The planner's own result on the problem: its inputs and cost.
+    planned_inputs: Vec<[f64; 2]>,
+    planned_cost: f64,
 }
 
 pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
@@ -113,6 +118,9 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
             bounds: planner.vehicle(),
             field_grid: grid,
             field: layers.total.clone(),
+            initial_guess: planner::plan::scp::start(&problem, None).us.iter().map(|u| [u[0], u[1]]).collect(),
+            planned_inputs: result.inputs.clone(),
+            planned_cost: result.cost.total,
         };
         super::write(path, &serde_json::to_string(&dump)?)?;
     }
@@ -134,15 +142,18 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
     super::write(&a.out.join("plan.json"), &serde_json::to_string_pretty(&report)?)?;
     super::write(
         &a.out.join("timing.json"),
-        &serde_json::to_string_pretty(&PlanTiming { solve_ms: result.solve_ms })?,
+        &serde_json::to_string_pretty(&PlanTiming { solve_ms: result.solve_ms, qp_ms: result.qp_ms })?,
     )?;
     println!(
-        "{}: {:?} after {} SCP iterations ({} QP solves) in {:.1} ms; peak agents' footprint risk {:.1} (route follower: {:.1})",
+        "{}: {:?} after {} SCP iterations ({} QP solves, {} interior-point iterations) in {:.1} ms ({:.1} ms in QPs); cost {:.3}; peak agents' footprint risk {:.1} (route follower: {:.1})",
         scenario.name,
         result.status,
         result.iterations,
         result.qp_solves,
+        result.ipm_iterations,
         result.solve_ms,
+        result.qp_ms,
+        result.cost.total,
         result.agent_peak_risk.iter().cloned().fold(0.0, f64::max),
         baseline
     );
@@ -163,6 +174,7 @@ struct PlanReport<'a> {
 #[derive(Serialize)]
 struct PlanTiming {
     solve_ms: f64,
+    qp_ms: f64,
 }
 
 #[derive(Serialize)]

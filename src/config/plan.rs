@@ -68,11 +68,13 @@ pub struct PlanParams {
     /// Agent modes at least this likely are kept out of (each agent's most likely mode always) [-].
     /// Default 0.2.
     pub collision_min_probability: f64,
-    /// Linear penalty on intruding into a predicted agent [per m]. Default 2e4.
+    /// Linear penalty on intruding into a predicted agent [per m] (this and the quadratic one
+    /// both 0 switch the keep-out constraints off). Default 2e4.
     pub collision_slack_linear: f64,
     /// Quadratic penalty on intruding into a predicted agent [per m^2]. Default 2e4.
     pub collision_slack_quadratic: f64,
-    /// Linear penalty on exceeding the risk budget [per risk unit]. Default 20.
+    /// Linear penalty on exceeding the risk budget [per risk unit] (this and the quadratic one
+    /// both 0 switch the budget off). Default 20.
     pub risk_slack_linear: f64,
     /// Quadratic penalty on exceeding the risk budget [per risk unit^2]. Default 0.5.
     pub risk_slack_quadratic: f64,
@@ -104,13 +106,19 @@ pub struct PlanParams {
     pub trust_max_factor: f64,
     /// Below this multiple of its initial radius the trust region counts as collapsed [-]. Default 1e-4.
     pub trust_min_factor: f64,
-    /// SCP iterations per cold plan [-]. Default 6.
+    /// SCP iterations per cold plan [-]. Default 12 (measured: every one of the 13 reference
+    /// problems converges or stalls within 10).
     pub max_iterations: usize,
     /// SCP iterations when warm-started from the previous cycle, as in the closed loop [-]. Default 1
     /// (a real-time iteration: one convexified step per cycle from the shifted previous plan).
     pub max_iterations_warm: usize,
-    /// The SCP stops when the relative cost decrease falls below this [-]. Default 1e-2.
+    /// First-order optimality: the SCP has converged when, within a trust region at least as
+    /// large as the initial one, its convex model predicts a cost decrease below this times the
+    /// cost (at least 1) [-]. Default 1e-3 (measured: costs within 0.1 % of those at 1e-4).
     pub tolerance: f64,
+    /// The same for warm-started cycles [-]. Default 1e-6 (measured: skipping the small corrections
+    /// a looser tolerance allows makes the closed loop's inputs alternate between cycles).
+    pub tolerance_warm: f64,
     /// ... or after this much wall-clock time [ms]; 0 disables it. Default 0 (a wall-clock budget
     /// makes the result depend on the machine, so it is off unless hard real time is wanted).
     pub time_budget_ms: f64,
@@ -162,9 +170,10 @@ impl Default for PlanParams {
             trust_shrink: 0.5,
             trust_max_factor: 4.0,
             trust_min_factor: 1e-4,
-            max_iterations: 6,
+            max_iterations: 12,
             max_iterations_warm: 1,
-            tolerance: 1e-2,
+            tolerance: 1e-3,
+            tolerance_warm: 1e-6,
             time_budget_ms: 0.0,
             max_failures: 3,
             qp_max_iterations: 100,
@@ -206,7 +215,10 @@ impl PlanParams {
             ("terminal_factor", self.terminal_factor),
             ("risk_slack_linear", self.risk_slack_linear),
             ("risk_slack_quadratic", self.risk_slack_quadratic),
+            ("collision_slack_linear", self.collision_slack_linear),
+            ("collision_slack_quadratic", self.collision_slack_quadratic),
         ] {
+            // Both penalties of a soft constraint at 0 switch it off.
             c.within(name, v, 0.0, 1e9, w)?;
         }
         for (name, v) in [
@@ -214,8 +226,6 @@ impl PlanParams {
             ("slack_quadratic", self.slack_quadratic),
             ("road_slack_linear", self.road_slack_linear),
             ("road_slack_quadratic", self.road_slack_quadratic),
-            ("collision_slack_linear", self.collision_slack_linear),
-            ("collision_slack_quadratic", self.collision_slack_quadratic),
         ] {
             c.within(name, v, 1e-12, 1e9, "a positive penalty")?;
         }
@@ -237,6 +247,7 @@ impl PlanParams {
         c.count("max_iterations", self.max_iterations, 1, 1000)?;
         c.count("max_iterations_warm", self.max_iterations_warm, 1, 1000)?;
         c.within("tolerance", self.tolerance, 0.0, 1.0, "a relative tolerance")?;
+        c.within("tolerance_warm", self.tolerance_warm, 0.0, 1.0, "a relative tolerance")?;
         c.within("time_budget_ms", self.time_budget_ms, 0.0, 1e6, "a budget [ms]")?;
         c.count("max_failures", self.max_failures, 1, 100)?;
         c.count("qp_max_iterations", self.qp_max_iterations as usize, 1, 10_000)?;

@@ -157,6 +157,74 @@ impl Footprint {
     }
 }
 
+/// Step of the finite differences of the field gradient [m].
+const CURVATURE_STEP: f64 = 1e-3;
+
+impl Footprint {
+    /// A curvature model of the whole field's R_hat at pose (x, y, yaw) of the rear axle: each
+    /// sample's Hessian from forward differences of the analytic field gradient, carried through
+    /// the pose (including the samples' turning with yaw) and the aggregation, then projected
+    /// onto the positive semi-definite matrices (negative curvature clipped to zero).
+    #[allow(clippy::too_many_arguments)]
+    pub fn risk_curvature(
+        &self,
+        field: &Field,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        tau: Option<f64>,
+        agg: FootprintAggregation,
+        sharpness: f64,
+    ) -> Matrix3<f64> {
+        let (h, n) = (heading(yaw), left_normal(heading(yaw)));
+        let grad_at = |p: Vec2| {
+            let s = field.value_grad_split_at(p, tau);
+            (s.agents.0 + s.others.0 + s.road.0, s.agents.1 + s.others.1 + s.road.1)
+        };
+        let n_s = self.samples.len();
+        let (mut vals, mut grads, mut hess) =
+            (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
+        for b in &self.samples {
+            let p = v2(x, y) + h * b.x + n * b.y;
+            let (f, g) = grad_at(p);
+            let (gx, gy) = (grad_at(p + v2(CURVATURE_STEP, 0.0)).1, grad_at(p + v2(0.0, CURVATURE_STEP)).1);
+            let (hxx, hyy) = ((gx.x - g.x) / CURVATURE_STEP, (gy.y - g.y) / CURVATURE_STEP);
+            let hxy = 0.5 * ((gx.y - g.y) + (gy.x - g.x)) / CURVATURE_STEP;
+            // p = (x, y) + R(yaw) b: dp/dyaw = n b.x - h b.y, d2p/dyaw2 = -(h b.x + n b.y).
+            let dp = n * b.x - h * b.y;
+            let ddp = -(h * b.x + n * b.y);
+            let jac = nalgebra::Matrix2x3::new(1.0, 0.0, dp.x, 0.0, 1.0, dp.y);
+            let hp = nalgebra::Matrix2::new(hxx, hxy, hxy, hyy);
+            let mut hs: Matrix3<f64> = jac.transpose() * hp * jac;
+            hs[(2, 2)] += g.dot(&ddp);
+            vals.push(f);
+            grads.push(Vector3::new(g.x, g.y, g.dot(&dp)));
+            hess.push(hs);
+        }
+        let peak = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let weights: Vec<f64> = match agg {
+            FootprintAggregation::Average => vec![1.0 / n_s as f64; n_s],
+            FootprintAggregation::SmoothMax => {
+                let e: Vec<f64> = vals.iter().map(|v| (sharpness * (v - peak)).exp()).collect();
+                let sum: f64 = e.iter().sum();
+                e.iter().map(|x| x / sum).collect()
+            }
+        };
+        let grad: Vector3<f64> = weights.iter().zip(&grads).map(|(w, g)| g * *w).sum();
+        let mut total = Matrix3::zeros();
+        for ((w, g), hs) in weights.iter().zip(&grads).zip(&hess) {
+            total += hs * *w;
+            if agg == FootprintAggregation::SmoothMax {
+                let d = g - grad;
+                total += d * d.transpose() * (w * sharpness);
+            }
+        }
+        let eig = ((total + total.transpose()) * 0.5).symmetric_eigen();
+        let clipped = eig.eigenvalues.map(|l| l.max(0.0));
+        eig.eigenvectors * Matrix3::from_diagonal(&clipped) * eig.eigenvectors.transpose()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -13,6 +13,8 @@ use crate::geometry::{wrap_angle, Vec2};
 pub enum SpeedTarget {
     /// Track the desired speed (capped on curves).
     Desired,
+    /// Track this fraction of the desired speed.
+    Fraction(f64),
     /// Brake to a stop at the fallback deceleration.
     Brake,
     /// Come to a stop within this distance [m].
@@ -42,6 +44,7 @@ impl Problem<'_> {
             let brake = |v_goal: f64| ((v_goal - x[V]) / p.dt).clamp(-p.fallback_decel, 0.0);
             let a = match target {
                 SpeedTarget::Desired => (v_ref - x[V]).clamp(v.min_accel, v.max_accel),
+                SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(v.min_accel, v.max_accel),
                 SpeedTarget::Brake => brake(0.0),
                 SpeedTarget::StopWithin(dist) => {
                     // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
@@ -60,8 +63,9 @@ impl Problem<'_> {
         us
     }
 
-    /// The route follower at the desired speed, and, if that breaks the risk budget or touches an
-    /// agent, the stop short of the first step that does.
+    /// The route follower at the desired speed and at slower speeds ([`SLOWER`]), and, if following
+    /// at the desired speed breaks the risk budget or touches an agent, the stop short of the
+    /// first step that does.
     pub fn initial_guesses(&self) -> Vec<Trajectory> {
         let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
         let first_over =
@@ -73,6 +77,13 @@ impl Problem<'_> {
             out.push(self.evaluate(self.follow_route(SpeedTarget::StopWithin((dist - 1.0).max(0.0)))));
         }
         out.push(go);
+        for f in SLOWER {
+            out.push(self.evaluate(self.follow_route(SpeedTarget::Fraction(f))));
+        }
         out
     }
 }
+
+/// Fractions of the desired speed the slower initial guesses follow: a local method does not
+/// find the slower basin of a cost whose risk lies ahead (an intersection, a queue) by itself.
+pub const SLOWER: [f64; 2] = [0.6, 0.3];

@@ -22,12 +22,21 @@ use super::trajectory::Trajectory;
 use super::trust::{TrustRegion, Verdict};
 use crate::scene::VehicleState;
 
+/// Steps are extended along the QP direction up to this multiple, while the model is pessimistic.
+const MAX_EXTENSION: f64 = 4.0;
+/// Rejected steps are backtracked down to this fraction before the trust region shrinks.
+const MIN_BACKTRACK: f64 = 0.2;
+
 /// How a plan ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlanStatus {
-    /// The relative cost decrease fell below the tolerance.
+    /// First-order optimality: within a trust region at least as large as the initial one, the
+    /// convex model predicts a decrease below `tolerance` times the cost (at least 1).
     Converged,
+    /// The trust region collapsed: the model predicts decrease where the cost does not fall (a
+    /// step or kink of the cost); the best iterate is returned.
+    Stalled,
     /// The iteration budget ran out (the best iterate is returned).
     MaxIterations,
     /// The time budget ran out (the best iterate is returned).
@@ -43,10 +52,14 @@ pub struct Plan {
     pub iterations: usize,
     pub qp_solves: usize,
     pub qp_failures: usize,
-    /// Wall-clock time of the whole plan [ms]; not serialised (outputs are deterministic; the
-    /// command line writes timings to their own file).
+    /// Interior-point iterations over all QP solves.
+    pub ipm_iterations: u32,
+    /// Wall-clock time of the whole plan and of its QP solves [ms]; not serialised (outputs are
+    /// deterministic; the command line writes timings to their own file).
     #[serde(skip)]
     pub solve_ms: f64,
+    #[serde(skip)]
+    pub qp_ms: f64,
     pub cost: CostBreakdown,
     /// States, N + 1 of them.
     pub states: Vec<VehicleState>,
@@ -71,7 +84,9 @@ impl Plan {
             iterations: stats.0,
             qp_solves: stats.1,
             qp_failures: stats.2,
+            ipm_iterations: 0,
             solve_ms: 0.0,
+            qp_ms: 0.0,
             cost: t.cost,
             states: t.xs.iter().map(vehicle_state).collect(),
             inputs: t.us.iter().map(|u| [u[0], u[1]]).collect(),
@@ -137,36 +152,44 @@ pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, qp: &mut
     layout.point(&t.xs, &t.us, &slacks(problem, &t.xs, &t.steps))
 }
 
+/// Where the SCP starts: a warm start that breaks no budget and touches no agent is kept as it
+/// is; otherwise the route follower and the yielding guess compete with it, and the cheapest
+/// wins (ties keep the earlier candidate).
+pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
+    let warm_traj = warm.map(|u| problem.evaluate(u.to_vec()));
+    match warm_traj {
+        Some(t) if problem.is_clean(&t) => t,
+        other => {
+            let mut candidates = problem.initial_guesses();
+            candidates.extend(other);
+            let mut it = candidates.into_iter();
+            let first = it.next().unwrap_or_else(|| problem.evaluate(vec![Input::zeros(); problem.n()]));
+            it.fold(first, |a, b| if b.cost.total < a.cost.total { b } else { a })
+        }
+    }
+}
+
 /// Plans from `problem`, warm-started from `warm` inputs (else from the initial guesses).
 pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn QpBackend) -> Plan {
     let started = Instant::now();
     let p = problem.params;
     let n = problem.n();
     let mut notes = problem.start_notes();
-    // A warm start that breaks no budget and touches no agent is kept as it is; otherwise the
-    // route follower and the yielding guess compete with it.
-    let warm_traj = warm.filter(|u| u.len() == n).map(|u| problem.evaluate(u.to_vec()));
-    let max_iterations =
-        if warm_traj.is_some() { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
-    let mut best = match warm_traj {
-        Some(t) if problem.is_clean(&t) => t,
-        other => {
-            let mut candidates = problem.initial_guesses();
-            candidates.extend(other);
-            // The cheapest start; ties keep the earlier candidate.
-            let mut it = candidates.into_iter();
-            let first = it.next().unwrap_or_else(|| problem.evaluate(vec![Input::zeros(); n]));
-            it.fold(first, |a, b| if b.cost.total < a.cost.total { b } else { a })
-        }
-    };
+    let warm = warm.filter(|u| u.len() == n);
+    let is_warm = warm.is_some();
+    let max_iterations = if warm.is_some() { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
+    let mut best = start(problem, warm);
     let mut trust = TrustRegion::new(p);
+    let mut widened = false;
     let (mut iterations, mut solves, mut failures) = (0, 0, 0);
     let mut qp = Qp::default();
     let mut status = PlanStatus::MaxIterations;
     let layout = Layout::new(n);
-    let finish = |t: &Trajectory, status, stats, notes| {
+    let (mut ipm, mut qp_ms) = (0u32, 0.0);
+    let finish = |t: &Trajectory, status, stats, notes, ipm, qp_ms| {
         let mut plan = Plan::of(t, status, stats, notes);
         plan.solve_ms = started.elapsed().as_secs_f64() * 1e3;
+        (plan.ipm_iterations, plan.qp_ms) = (ipm, qp_ms);
         plan
     };
     while iterations < max_iterations {
@@ -177,8 +200,14 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
         iterations += 1;
         let z_bar = build_qp(problem, &best, &trust, &mut qp);
         solves += 1;
-        let z = match backend.solve(&qp) {
-            Ok(s) => s.z,
+        let clock = Instant::now();
+        let solved = backend.solve(&qp);
+        qp_ms += clock.elapsed().as_secs_f64() * 1e3;
+        let z = match solved {
+            Ok(s) => {
+                ipm += s.iterations;
+                s.z
+            }
             Err(e) => {
                 failures += 1;
                 notes.push(format!("QP {solves} failed ({e}); trust region shrunk"));
@@ -186,37 +215,83 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
                 if failures >= p.max_failures {
                     notes.push(format!("{failures} QP failures: braking along the route"));
                     let brake = problem.evaluate(problem.follow_route(SpeedTarget::Brake));
-                    return finish(&brake, PlanStatus::Fallback, (iterations, solves, failures), notes);
+                    return finish(&brake, PlanStatus::Fallback, (iterations, solves, failures), notes, ipm, qp_ms);
                 }
                 continue;
             }
         };
-        let predicted = qp.objective(&z_bar) - qp.objective(&z);
-        let cand = problem.evaluate(layout.inputs(&z));
-        let actual = best.cost.total - cand.cost.total;
-        if predicted <= 1e-9 * (1.0 + best.cost.total.abs()) {
-            status = PlanStatus::Converged;
-            if actual > 0.0 {
-                best = cand;
+        // The step direction in the QP's variables; `alpha` scales it (1 = the QP's solution).
+        let at = |alpha: f64| -> Vec<f64> { z_bar.iter().zip(&z).map(|(a, b)| a + alpha * (b - a)).collect() };
+        let model_bar = qp.objective(&z_bar);
+        let predicted = |alpha: f64| model_bar - qp.objective(&at(alpha));
+        let full = predicted(1.0);
+        let tolerance = if is_warm { p.tolerance_warm } else { p.tolerance };
+        if full <= tolerance * best.cost.total.abs().max(1.0) {
+            // No first-order decrease within the trust region. Within one at least as large as
+            // the initial region this is stationarity; a smaller region is widened once to look
+            // again (it shrank on rejected steps).
+            if trust.at_least_initial() || widened {
+                status = if trust.at_least_initial() { PlanStatus::Converged } else { PlanStatus::Stalled };
+                break;
             }
-            break;
+            trust.reset();
+            widened = true;
+            continue;
         }
-        match trust.judge(actual / predicted) {
+        let cand = problem.evaluate(layout.inputs(&z));
+        let ratio = (best.cost.total - cand.cost.total) / full;
+        match trust.judge(ratio) {
+            Verdict::Accept | Verdict::AcceptAndGrow => {
+                // The model was pessimistic: the cost may fall further along the same direction.
+                let mut taken = cand;
+                let mut alpha = 1.0;
+                let mut last_ratio = ratio;
+                // Warm-started cycles (the closed loop) take the model's step as it is.
+                while !is_warm && last_ratio > p.trust_expand && alpha < MAX_EXTENSION {
+                    alpha *= 2.0;
+                    let c = problem.evaluate(layout.inputs(&at(alpha)));
+                    if c.cost.total >= taken.cost.total {
+                        break;
+                    }
+                    last_ratio =
+                        (taken.cost.total - c.cost.total) / (predicted(alpha) - predicted(alpha / 2.0)).max(1e-12);
+                    taken = c;
+                }
+                best = taken;
+                widened = false;
+            }
             Verdict::Reject => {
-                if trust.collapsed() {
-                    status = PlanStatus::Converged;
+                // Backtrack along the direction before trying a smaller region.
+                let rise = cand.cost.total - best.cost.total;
+                let mut alpha = 1.0;
+                let mut shortest_rise = rise;
+                let mut taken = false;
+                while alpha > MIN_BACKTRACK {
+                    alpha *= 0.5;
+                    let c = problem.evaluate(layout.inputs(&at(alpha)));
+                    if (best.cost.total - c.cost.total) / predicted(alpha).max(1e-300) > p.trust_accept {
+                        best = c;
+                        widened = false;
+                        taken = true;
+                        break;
+                    }
+                    shortest_rise = c.cost.total - best.cost.total;
+                }
+                // The cost rises about as much for the shortest step as for the full one: a step
+                // of the cost lies right at the iterate, which no smaller region gets past.
+                if !taken && rise > 0.0 && shortest_rise > 0.5 * rise {
+                    status = PlanStatus::Stalled;
+                    notes.push(format!(
+                        "stalled at a step of the cost (a rise of {shortest_rise:.3} for any step length)"
+                    ));
                     break;
                 }
-            }
-            Verdict::Accept | Verdict::AcceptAndGrow => {
-                let rel = actual / best.cost.total.abs().max(1e-9);
-                best = cand;
-                if rel < p.tolerance {
-                    status = PlanStatus::Converged;
+                if trust.collapsed() {
+                    status = PlanStatus::Stalled;
                     break;
                 }
             }
         }
     }
-    finish(&best, status, (iterations, solves, failures), notes)
+    finish(&best, status, (iterations, solves, failures), notes, ipm, qp_ms)
 }

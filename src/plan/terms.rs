@@ -106,7 +106,17 @@ impl Term {
             Term::Risk => {
                 for k in 1..=n {
                     let (x, r) = (&xs[k], &steps[k].risk.total);
-                    let h = r.hess * w.w_risk;
+                    let tau = w.time_indexed_field.then_some(k as f64 * w.dt);
+                    let curvature = p.footprint.risk_curvature(
+                        p.field,
+                        x[X],
+                        x[Y],
+                        x[YAW],
+                        tau,
+                        w.footprint_aggregation,
+                        w.smooth_max_sharpness,
+                    );
+                    let h = curvature * w.w_risk;
                     let g = r.grad * w.w_risk;
                     qp.add_model(
                         pose(k),
@@ -170,20 +180,33 @@ impl Term {
             }
             Term::Soft(kind) => {
                 let (l, q) = penalty(p, kind);
+                if l == 0.0 && q == 0.0 {
+                    // A constraint without penalty is off: its slack is pinned to zero (a free
+                    // slack would leave the QP without a unique solution).
+                    for k in 0..=n {
+                        let s = layout.slack(k, kind);
+                        qp.row(&[(s, 1.0)], 0.0);
+                        qp.row(&[(s, -1.0)], 0.0);
+                    }
+                    return;
+                }
                 for k in 0..=n {
                     let x = &xs[k];
                     let s = layout.slack(k, kind);
                     qp.add_model([s], [0.0], [l], [[2.0 * q]]);
                     let rs = rows(p, kind, x, &steps[k]);
+                    let vars = row_vars(kind);
                     for row in &rs[..kind_rows(kind)] {
+                        // Only the state components a kind can depend on enter the pattern, so
+                        // the QP stays as sparse as the constraint.
                         let mut entries = [(0, 0.0); NX + 1];
                         let mut rhs = -row.value;
-                        for i in 0..NX {
-                            entries[i] = (layout.x(k, i), row.grad[i]);
+                        for (e, &i) in entries.iter_mut().zip(vars) {
+                            *e = (layout.x(k, i), row.grad[i]);
                             rhs += row.grad[i] * x[i];
                         }
-                        entries[NX] = (s, -1.0);
-                        qp.row(&entries, rhs);
+                        entries[vars.len()] = (s, -1.0);
+                        qp.row(&entries[..=vars.len()], rhs);
                     }
                     qp.row(&[(s, -1.0)], 0.0);
                 }
@@ -232,6 +255,15 @@ fn kind_rows(kind: SlackKind) -> usize {
         SlackKind::RiskBudget => 1,
         SlackKind::KeepOut => COLLISION_ROWS,
         _ => 2,
+    }
+}
+
+/// The state components a soft constraint's rows depend on.
+fn row_vars(kind: SlackKind) -> &'static [usize] {
+    match kind {
+        SlackKind::Speed => &[V],
+        SlackKind::Steer => &[V, STEER],
+        SlackKind::Corridor | SlackKind::RiskBudget | SlackKind::KeepOut => &[X, Y, YAW],
     }
 }
 

@@ -65,6 +65,17 @@ impl TrustRegion {
         self.steer_rate *= self.shrink;
     }
 
+    /// Whether both radii are at least their initial values.
+    pub fn at_least_initial(&self) -> bool {
+        self.accel >= self.initial.0 * (1.0 - 1e-12) && self.steer_rate >= self.initial.1 * (1.0 - 1e-12)
+    }
+
+    /// Back to the initial radii (never smaller than now).
+    pub fn reset(&mut self) {
+        self.accel = self.accel.max(self.initial.0);
+        self.steer_rate = self.steer_rate.max(self.initial.1);
+    }
+
     /// Whether the region has shrunk below its floor.
     pub fn collapsed(&self) -> bool {
         self.accel < self.min_factor * self.initial.0

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use planner::geometry::{v2, Vec2};
 
@@ -96,4 +97,31 @@ pub fn fd_grad(f: impl Fn(Vec2) -> f64, p: Vec2, h: f64) -> Vec2 {
 
 pub fn path_str(p: &Path) -> String {
     p.display().to_string()
+}
+
+/// The Python interpreter of a virtual environment for `name`: the one the environment variable
+/// `override_var` names, else `target/<name>-venv`, created here when missing with the pinned
+/// versions of `tests/<name>/requirements.txt` (rebuilt when that file changes).
+pub fn venv(name: &str, override_var: &str) -> PathBuf {
+    if let Ok(p) = std::env::var(override_var) {
+        return PathBuf::from(p);
+    }
+    let root = root();
+    let venv = root.join(format!("target/{name}-venv"));
+    let python = venv.join("bin/python");
+    let requirements = root.join(format!("tests/{name}/requirements.txt"));
+    let wanted = std::fs::read_to_string(&requirements).unwrap();
+    // The marker holds the requirements the environment was built from; a change rebuilds it.
+    let marker = venv.join("planner-requirements.txt");
+    if std::fs::read_to_string(&marker).ok().as_deref() != Some(wanted.as_str()) {
+        let run = |cmd: &mut Command| {
+            let out = cmd.output().unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
+            assert!(out.status.success(), "{cmd:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+        };
+        let _ = std::fs::remove_dir_all(&venv);
+        run(Command::new("python3").args(["-m", "venv", &path_str(&venv)]));
+        run(Command::new(&python).args(["-m", "pip", "install", "--quiet", "-r"]).arg(&requirements));
+        std::fs::write(&marker, &wanted).unwrap();
+    }
+    python
 }

@@ -240,31 +240,10 @@ fn a_dynamic_obstacle_without_trajectory_is_present_for_one_step() {
     assert!(a.track.state_at(0.5).is_none(), "gone after its only step");
 }
 
-/// The Python interpreter of a virtual environment with the CommonRoad reference tools: the one
-/// `PLANNER_COMMONROAD_PYTHON` names, else `target/commonroad-venv` (created here when missing, with
-/// the pinned versions of tests/commonroad/requirements.txt).
+/// The Python interpreter with the CommonRoad reference tools (`PLANNER_COMMONROAD_PYTHON`, else
+/// `target/commonroad-venv`, made here from tests/commonroad/requirements.txt).
 fn reference_python() -> PathBuf {
-    if let Ok(p) = std::env::var("PLANNER_COMMONROAD_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let root = crate::common::root();
-    let venv = root.join("target/commonroad-venv");
-    let python = venv.join("bin/python");
-    let requirements = root.join("tests/commonroad/requirements.txt");
-    let wanted = std::fs::read_to_string(&requirements).unwrap();
-    // The marker holds the requirements the environment was built from; a change rebuilds it.
-    let marker = venv.join("planner-requirements.txt");
-    if std::fs::read_to_string(&marker).ok().as_deref() != Some(wanted.as_str()) {
-        let run = |cmd: &mut Command| {
-            let out = cmd.output().unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
-            assert!(out.status.success(), "{cmd:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
-        };
-        let _ = std::fs::remove_dir_all(&venv);
-        run(Command::new("python3").args(["-m", "venv", &path_str(&venv)]));
-        run(Command::new(&python).args(["-m", "pip", "install", "--quiet", "-r"]).arg(&requirements));
-        std::fs::write(&marker, &wanted).unwrap();
-    }
-    python
+    crate::common::venv("commonroad", "PLANNER_COMMONROAD_PYTHON")
 }
 
 #[test]

@@ -8,5 +8,6 @@ mod fields;
 mod inputs;
 mod plan;
 mod predict;
+mod reference;
 mod replay;
 mod risk;

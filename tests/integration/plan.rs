@@ -79,17 +79,18 @@ fn plans_avoid_the_risky_agent_and_respect_road_and_bounds() {
 }
 
 #[test]
-fn pedestrian_makes_the_ego_slow_down() {
+fn the_plan_leaves_the_crosswalk_to_the_pedestrian() {
     let mut s = Planning::new("pedestrian_crosswalk", Config::default());
     let p = s.plan();
-    let min_speed = p.states.iter().map(|x| x.v).fold(f64::INFINITY, f64::min);
-    assert!(min_speed < 6.0, "the ego yields: min speed {min_speed}");
     // The footprint front stays short of the crosswalk (x = 38 m) while the pedestrian is in the
-    // ego lane (y from -3.5 to 0, reached at about 0.7 s and left at about 3.2 s).
+    // ego lane (y from -3.5 to 0, reached at about 0.7 s and left at about 3.2 s); it does not
+    // speed up to get ahead of the walker.
     let body = s.scenario.ego.body;
     let front =
         p.states[..=32].iter().map(|x| x.pose.centre(&body).x + body.length / 2.0).fold(f64::NEG_INFINITY, f64::max);
     assert!(front < 38.0, "front reaches {front}");
+    let fastest = p.states[..=32].iter().map(|x| x.v).fold(0.0, f64::max);
+    assert!(fastest <= s.scenario.ego.start.v + 0.1, "speeds up to {fastest} before the crosswalk");
 }
 
 #[test]

@@ -29,7 +29,8 @@ fn every_shipped_scenario_closes_the_loop_safely() {
 fn the_ego_yields_to_the_cut_in() {
     let sc = scenario("cut_in");
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
-    assert!(r.min_distance.value > 1.0, "{:?}", r.min_distance);
+    // Clear of the cutter by more than the planner's keep-out margin (0.3 m between covering circles).
+    assert!(r.min_distance.value > 0.5, "{:?}", r.min_distance);
     // The cutter merges between 0.8 s and 2.3 s: the ego has slowed well below its 13 m/s by then.
     let v_at_merge = trace.steps.iter().filter(|s| s.t <= 2.3).map(|s| s.state.v).fold(f64::INFINITY, f64::min);
     assert!(v_at_merge < 10.0, "{v_at_merge}");
