@@ -1,9 +1,16 @@
 //! Risk identification and its evaluation (the paper's experiments): actor scores from the
 //! field and baselines, the RiskBench input, and the metric suite.
 
+pub mod cv;
+pub mod dataset;
+pub mod kalman;
+pub mod method;
 pub mod metrics;
 pub mod recording;
 pub mod riskbench;
 pub mod scene;
 pub mod scores;
+pub mod states;
+pub mod table;
+pub mod tracks;
 pub mod visibility;

@@ -27,39 +27,11 @@ use crate::error::InputError;
 use crate::geometry::{v2, Vec2};
 use crate::scene::AgentClass;
 
-use super::riskbench::{Observed, States};
+use super::states::{Observed, States};
 
 /// Whether `dir` is a recording folder (it has `actors_data/` and `ego_data/`).
 pub fn is_recording(dir: &Path) -> bool {
     dir.join("actors_data").is_dir() && dir.join("ego_data").is_dir()
-}
-
-/// Every scenario under `dir`: the state files (`*.json`) in it and the recording folders in or
-/// below it (or `dir` itself when it is one), sorted.
-pub fn scenario_paths(dir: &Path) -> Result<Vec<PathBuf>, InputError> {
-    if is_recording(dir) {
-        return Ok(vec![dir.to_path_buf()]);
-    }
-    let mut out = Vec::new();
-    let mut stack = vec![(dir.to_path_buf(), 0usize)];
-    while let Some((d, depth)) = stack.pop() {
-        let entries = std::fs::read_dir(&d)
-            .map_err(|e| InputError::new(d.display().to_string(), "", format!("cannot read the folder: {e}")))?;
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                if is_recording(&p) {
-                    out.push(p);
-                } else if depth < 6 {
-                    stack.push((p, depth + 1));
-                }
-            } else if depth == 0 && p.extension().is_some_and(|x| x == "json") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
-    Ok(out)
 }
 
 /// The scenario name RiskBench's ground truth uses: `<basic>_<variant>` for a folder

@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::config::Config;
 use crate::field::maf::ModeField;
@@ -20,32 +20,15 @@ use crate::predict::{Mode, ModePoint};
 use crate::scene::{AgentClass, AgentState};
 use crate::sim::contact::{distance, Box2};
 
-use super::riskbench::{tracks, Observed, States, HZ};
-
-/// Scoring method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    McRisk,
-    Range,
-    Kalman,
-    Random,
-}
-
-/// The paper's ablations of MC-Risk.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Ablation {
-    None,
-    NoVelocityWidth,
-    NoVrf,
-    NoRpf,
-}
+use super::kalman::Kalman;
+use super::method::{Ablation, Method};
+use super::states::{Observed, States, HZ};
+use super::tracks::tracks;
 
 /// Scores of one scenario and what was skipped.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ScenarioScores {
-    pub scores: BTreeMap<String, BTreeMap<String, f64>>,
+    pub scores: BTreeMap<i64, BTreeMap<String, f64>>,
     /// Actor-frames scored from a single observation (no velocity yet).
     pub single_observation: usize,
 }
@@ -81,48 +64,6 @@ fn uniform(seed: u64, parts: &[&str]) -> f64 {
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// Constant-velocity Kalman filter on (x, y, vx, vy), white-noise acceleration.
-#[derive(Debug, Clone)]
-struct Kalman {
-    x: [f64; 4],
-    p: [[f64; 4]; 4],
-    t: f64,
-}
-
-impl Kalman {
-    const ACCEL_NOISE: f64 = 2.0;
-    const POS_NOISE: f64 = 0.3;
-
-    fn new(z: Vec2, t: f64) -> Kalman {
-        let mut p = [[0.0; 4]; 4];
-        p[0][0] = Self::POS_NOISE.powi(2);
-        p[1][1] = Self::POS_NOISE.powi(2);
-        p[2][2] = 100.0;
-        p[3][3] = 100.0;
-        Kalman { x: [z.x, z.y, 0.0, 0.0], p, t }
-    }
-
-    fn update(&mut self, z: Vec2, t: f64) {
-        let dt = (t - self.t).max(0.0);
-        self.t = t;
-        let f = nalgebra::Matrix4::new(1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
-        let q = Self::ACCEL_NOISE.powi(2);
-        let (d2, d3, d4) = (dt * dt, dt * dt * dt / 2.0, dt.powi(4) / 4.0);
-        let qm = nalgebra::Matrix4::new(d4, 0.0, d3, 0.0, 0.0, d4, 0.0, d3, d3, 0.0, d2, 0.0, 0.0, d3, 0.0, d2) * q;
-        let x = f * nalgebra::Vector4::from(self.x);
-        let p = f * nalgebra::Matrix4::from(self.p) * f.transpose() + qm;
-        let h = nalgebra::Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
-        let s = h * p * h.transpose() + nalgebra::Matrix2::identity() * Self::POS_NOISE.powi(2);
-        let Some(s_inv) = s.try_inverse() else { return };
-        let k = p * h.transpose() * s_inv;
-        let y = nalgebra::Vector2::new(z.x, z.y) - h * x;
-        let x = x + k * y;
-        let p = (nalgebra::Matrix4::identity() - k * h) * p;
-        self.x = [x[0], x[1], x[2], x[3]];
-        self.p = p.into();
-    }
-}
-
 /// Scores every (frame, actor) of `states` with `method`.
 pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) -> ScenarioScores {
     let s = &cfg.risk;
@@ -154,7 +95,7 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
         let mut row = BTreeMap::new();
         for (id, mut tr) in actors {
             // Only recordings know more than positions (no key built for state files).
-            let known = if states.observed.is_empty() { None } else { states.observed.get(&(frame, id.clone())) };
+            let known = states.observed(frame, &id);
             if let Some(o) = known {
                 // The recording's velocity, not one estimated from positions.
                 tr.vel = o.vel;
@@ -217,7 +158,7 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
             };
             row.insert(id, value);
         }
-        out.scores.insert(frame.to_string(), row);
+        out.scores.insert(frame, row);
     }
     out
 }

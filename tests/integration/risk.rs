@@ -216,12 +216,11 @@ fn temp_root(name: &str) -> PathBuf {
 
 #[test]
 fn full_recording_format_is_read_into_the_ego_frame() {
-    use planner::risk::recording;
     use planner::scene::AgentClass;
     let root = temp_root("read");
     let dir = write_recording(&root);
-    assert_eq!(recording::scenario_paths(&root).unwrap(), vec![dir.clone()]);
-    let s = planner::risk::riskbench::States::load_any(&dir).unwrap();
+    assert_eq!(planner::risk::dataset::scenario_paths(&root).unwrap(), vec![dir.clone()]);
+    let s = planner::risk::dataset::load_scenario(&dir).unwrap();
     assert_eq!(s.name, "10_t1-1_1_c_f_f_1_0_ClearNoon_low_");
     assert_eq!(s.frames.len(), 2);
     let (frame, actors) = &s.frames[0];
@@ -247,11 +246,11 @@ fn full_recording_format_is_read_into_the_ego_frame() {
     let cfg = planner::Config::load(&crate::common::root().join("configs/riskbench.toml")).unwrap();
     let sc = planner::risk::scores::score(
         &s,
-        planner::risk::scores::Method::McRisk,
-        planner::risk::scores::Ablation::None,
+        planner::risk::method::Method::McRisk,
+        planner::risk::method::Ablation::None,
         &cfg,
     );
-    let f2 = &sc.scores["2"];
+    let f2 = &sc.scores[&2];
     assert!(f2["501"] > 0.0 && f2["601"] > 0.0, "{f2:?}");
     assert_eq!(f2["502"], 0.0, "{f2:?}");
     assert_eq!(sc.single_observation, 0, "the recording gives velocities from the first frame");
@@ -262,14 +261,14 @@ fn bad_recordings_name_the_file_and_field() {
     let root = temp_root("bad");
     let dir = write_recording(&root);
     std::fs::remove_file(dir.join("ego_data/00000002.json")).unwrap();
-    let e = planner::risk::riskbench::States::load_any(&dir).unwrap_err().to_string();
+    let e = planner::risk::dataset::load_scenario(&dir).unwrap_err().to_string();
     assert!(e.contains("00000002.json") && e.contains("no ego_data file for frame 2"), "{e}");
     let dir = write_recording(&temp_root("bad2"));
     let path = dir.join("actors_data/00000001.json");
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     v["501"].as_object_mut().unwrap().remove("location");
     std::fs::write(&path, v.to_string()).unwrap();
-    let e = planner::risk::riskbench::States::load_any(&dir).unwrap_err().to_string();
+    let e = planner::risk::dataset::load_scenario(&dir).unwrap_err().to_string();
     assert!(e.contains("00000001.json") && e.contains("501.location"), "{e}");
 }
 
