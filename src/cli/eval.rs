@@ -14,7 +14,9 @@ use planner::risk::dataset::{load_scenario, scenario_paths, Counts, Loaded};
 use planner::risk::method::{Ablation, Method};
 use planner::risk::metrics::{best_threshold, score_at, score_flags, GroundTruth, Metrics, PerTriple, Triples};
 use planner::risk::riskbench::{load_ground_truth, load_predictions};
+use planner::risk::scope::{mask, restrict, Mask};
 use planner::risk::scores::score;
+use planner::risk::search::{self, Objective, Spec};
 use planner::risk::table;
 use planner::{Config, InputError};
 
@@ -69,6 +71,18 @@ pub struct RiskbenchArgs {
     /// chooses the threshold on the other towns; reports per-town, pooled held-out and spread.
     #[arg(long, value_parser = ["town"])]
     pub cv: Option<String>,
+    /// Parameter search under leave-one-town-out: `grid:KEY=V1,V2;KEY2=...` (every combination)
+    /// or `coord:...` (coordinate ascent from the config). Each held-out town is scored by the
+    /// point chosen on the other towns; DIR/search.json records every point.
+    #[arg(long, conflicts_with_all = ["table", "threshold"])]
+    pub search: Option<String>,
+    /// What the search maximises on the training towns (at their best threshold).
+    #[arg(long, default_value = "ot-f1", value_parser = PossibleValuesParser::new(Objective::NAMES))]
+    pub objective: String,
+    /// Evaluate only the actor-frames the ego's front camera sees (field of view `risk.fov`,
+    /// occlusion by actors' boxes, range `risk.max_range`, polygon `risk.visibility`).
+    #[arg(long)]
+    pub visibility: bool,
     /// Config file (TOML) for the field parameters.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -163,6 +177,10 @@ pub fn run(cmd: &EvalCommand) -> anyhow::Result<()> {
                         m.scores.extend(part.scores);
                         m.counts.scenarios_read += part.counts.scenarios_read;
                         m.counts.single_observation_actor_frames += part.counts.single_observation_actor_frames;
+                        m.counts.actor_frames += part.counts.actor_frames;
+                        if let Some(v) = part.counts.actor_frames_visible {
+                            *m.counts.actor_frames_visible.get_or_insert(0) += v;
+                        }
                         m.counts.scenarios_failed.extend(part.counts.scenarios_failed);
                         m
                     }
@@ -197,17 +215,37 @@ fn load_folder(dir: &Path, shard: Option<(usize, usize)>) -> anyhow::Result<Load
     Ok(Loaded::collect(dir, results)?)
 }
 
-/// Scores every loaded scenario on all cores; also returns the single-observation count.
-fn score_all(data: &Loaded, method: Method, ablation: Ablation, cfg: &Config) -> (PerTriple<f64>, usize) {
-    let results =
-        super::parallel(data.states.len(), 50, |_| String::new(), |i| score(&data.states[i], method, ablation, cfg));
-    let mut single = 0;
-    let mut out = BTreeMap::new();
-    for (st, s) in data.states.iter().zip(results) {
-        single += s.single_observation;
-        out.insert(st.name.clone(), s.scores);
+/// What is scored: the loaded scenarios and, with `--visibility`, their visibility masks.
+struct Scope<'a> {
+    data: &'a Loaded,
+    masks: Option<Vec<Mask>>,
+}
+
+impl<'a> Scope<'a> {
+    fn new(data: &'a Loaded, cfg: &Config, visibility: bool) -> Scope<'a> {
+        let n = data.states.len();
+        let masks = visibility.then(|| super::parallel(n, 50, |_| String::new(), |i| mask(&data.states[i], &cfg.risk)));
+        Scope { data, masks }
     }
-    (out, single)
+
+    /// Scores every scenario on all cores (only the visible actor-frames with masks), with counts.
+    fn score(&self, method: Method, ablation: Ablation, cfg: &Config) -> (PerTriple<f64>, Counts) {
+        let states = &self.data.states;
+        let results =
+            super::parallel(states.len(), 50, |_| String::new(), |i| score(&states[i], method, ablation, cfg));
+        let mut counts = self.data.counts.clone();
+        let mut out = BTreeMap::new();
+        for (i, (st, mut s)) in states.iter().zip(results).enumerate() {
+            counts.single_observation_actor_frames += s.single_observation;
+            counts.actor_frames += s.scores.values().map(|r| r.len()).sum::<usize>();
+            if let Some(m) = &self.masks {
+                restrict(&mut s.scores, st, &m[i]);
+                *counts.actor_frames_visible.get_or_insert(0) += s.scores.values().map(|r| r.len()).sum::<usize>();
+            }
+            out.insert(st.name.clone(), s.scores);
+        }
+        (out, counts)
+    }
 }
 
 /// The runs of `--table`: every method and ablation, in the paper's order.
@@ -225,20 +263,23 @@ fn riskbench(a: &RiskbenchArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
     let gt = load_ground_truth(&a.gt, &a.critical)?;
     let data = load_folder(&a.states, parse_shard(a.shard.as_deref())?)?;
+    let scope = Scope::new(&data, &cfg, a.visibility);
     super::ensure_dir(&a.out)?;
+    if let Some(spec) = &a.search {
+        return search(a, &Spec::parse(spec)?, &cfg, &gt, &scope);
+    }
     if a.cv.is_some() {
-        return cross_validate(a, &cfg, &gt, &data);
+        return cross_validate(a, &cfg, &gt, &scope);
     }
     if !a.table {
-        let (scores, single) = score_all(&data, a.method, a.ablation, &cfg);
-        let counts = Counts { single_observation_actor_frames: single, ..data.counts.clone() };
+        let (scores, counts) = scope.score(a.method, a.ablation, &cfg);
         let file = ScoresFile { method: a.method, ablation: a.ablation, counts, scores };
         super::write(&a.out.join("scores.json"), &serde_json::to_string(&file)?)?;
         return finish(&file, &gt, a.threshold, &a.out);
     }
     let mut lines = vec![table::header()];
     for (name, method, ablation) in TABLE {
-        let (scores, _) = score_all(&data, method, ablation, &cfg);
+        let (scores, _) = scope.score(method, ablation, &cfg);
         let tau = a.threshold.unwrap_or_else(|| best_threshold(&scores, &gt));
         let (m, _) = score_at(&scores, &gt, tau);
         lines.push(table::row(name, &m));
@@ -251,13 +292,13 @@ fn riskbench(a: &RiskbenchArgs) -> anyhow::Result<()> {
 }
 
 /// `--cv town`: every run (one, or the table's) held out town by town.
-fn cross_validate(a: &RiskbenchArgs, cfg: &Config, gt: &GroundTruth, data: &Loaded) -> anyhow::Result<()> {
+fn cross_validate(a: &RiskbenchArgs, cfg: &Config, gt: &GroundTruth, scope: &Scope) -> anyhow::Result<()> {
     let runs: Vec<(&str, Method, Ablation)> =
         if a.table { TABLE.to_vec() } else { vec![("selected", a.method, a.ablation)] };
     let mut results = Vec::new();
     let mut files = Vec::new();
     for (name, method, ablation) in runs {
-        let (scores, single) = score_all(data, method, ablation, cfg);
+        let (scores, mut counts) = scope.score(method, ablation, cfg);
         let layout = Triples::new(&scores, gt);
         let folds = Folds::by_town(&layout);
         let values = Triples::values(&scores, gt);
@@ -270,11 +311,7 @@ fn cross_validate(a: &RiskbenchArgs, cfg: &Config, gt: &GroundTruth, data: &Load
             ),
             None => leave_one_town_out(&layout, &folds, &values),
         };
-        let counts = Counts {
-            single_observation_actor_frames: single,
-            scenarios_without_ground_truth: layout.skipped.clone(),
-            ..data.counts.clone()
-        };
+        counts.scenarios_without_ground_truth = layout.skipped.clone();
         let name = if a.table { name.to_string() } else { format!("{method}/{ablation}") };
         eprintln!("{}", table::row(&name, &cv.pooled));
         if !a.table {
@@ -304,6 +341,46 @@ fn cross_validate(a: &RiskbenchArgs, cfg: &Config, gt: &GroundTruth, data: &Load
     lines.extend(results.iter().map(|(n, cv)| table::row(n, &cv.pooled)));
     lines.push(String::new());
     lines.push(table::per_town(&results.iter().map(|(n, cv)| (n.clone(), cv)).collect::<Vec<_>>()));
+    let text = lines.join("\n") + "\n";
+    super::write(&a.out.join("table.txt"), &text)?;
+    print!("{text}");
+    Ok(())
+}
+
+/// `--search SPEC`: the search under leave-one-town-out, its nested figures and every point.
+fn search(a: &RiskbenchArgs, spec: &Spec, cfg: &Config, gt: &GroundTruth, scope: &Scope) -> anyhow::Result<()> {
+    let scope_keys = ["risk.fov", "risk.max_range", "risk.rays", "risk.visibility"];
+    if let Some((k, _)) = spec.keys.iter().find(|(k, _)| a.visibility && scope_keys.contains(&k.as_str())) {
+        return Err(
+            InputError::new("--search", k, "the visibility scope defines what is evaluated: not searched").into()
+        );
+    }
+    let objective = Objective::parse(&a.objective).expect("clap checks the name");
+    let (scores, mut counts) = scope.score(a.method, a.ablation, cfg);
+    let layout = Triples::new(&scores, gt);
+    let folds = Folds::by_town(&layout);
+    counts.scenarios_without_ground_truth = layout.skipped.clone();
+    let result = search::run(spec, objective, cfg, &layout, &folds, |c| {
+        let (s, _) = scope.score(a.method, a.ablation, c);
+        Ok(Triples::values(&s, gt))
+    })?;
+    super::write(&a.out.join("search.json"), &serde_json::to_string_pretty(&result)?)?;
+    let name = format!("{}/{}", a.method, a.ablation);
+    let file = CvFile { model: &name, method: a.method, ablation: a.ablation, cv: &result.nested, counts: &counts };
+    super::write(&a.out.join("metrics.json"), &serde_json::to_string_pretty(&file)?)?;
+    write_flags(&a.out, &scores, gt, &result.nested.flags)?;
+    let mut lines =
+        vec![format!("Search ({} points), nested leave-one-town-out, pooled held-out", result.points.len())];
+    lines.push(table::header());
+    lines.push(table::row(&name, &result.nested.pooled));
+    lines.push(String::new());
+    lines.push(table::per_town(&[(name.clone(), &result.nested)]));
+    lines.push(String::new());
+    for f in result.folds.iter().chain(std::iter::once(&result.chosen)) {
+        let p: Vec<String> = f.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let set = if f.held_out == "none" { "all towns".to_string() } else { format!("without {}", f.held_out) };
+        lines.push(format!("chosen {set:<13} {}", p.join(" ")));
+    }
     let text = lines.join("\n") + "\n";
     super::write(&a.out.join("table.txt"), &text)?;
     print!("{text}");

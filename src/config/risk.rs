@@ -38,6 +38,10 @@ pub struct RiskParams {
     pub max_range: f64,
     /// Visibility polygon. Default convex (the paper's).
     pub visibility: VisibilityShape,
+    /// Field of view of the ego's front camera, centred ahead, for visibility-scoped RiskBench
+    /// evaluation (`--visibility`) [deg]. Default 120 (the state files list actors up to about 60
+    /// degrees either side).
+    pub fov: f64,
     /// Scores look at the ego footprint grown by this on every side [m]. Default 0.
     pub score_margin: f64,
     /// RiskBench tracks: velocity fitted over this much history [s]. Default 0.5.
@@ -62,6 +66,7 @@ impl Default for RiskParams {
             rays: 360,
             max_range: 50.0,
             visibility: VisibilityShape::Convex,
+            fov: 120.0,
             score_margin: 0.0,
             velocity_window: 0.5,
             hold_time: 0.0,
@@ -78,6 +83,7 @@ impl RiskParams {
         c.within("threshold", self.threshold, -1e9, 1e9, "a threshold")?;
         c.count("rays", self.rays, 8, 100_000)?;
         c.within("max_range", self.max_range, 0.1, 2000.0, "a range [m]")?;
+        c.within("fov", self.fov, 1.0, 360.0, "a field of view [deg]")?;
         c.within("score_margin", self.score_margin, 0.0, 50.0, "a margin [m]")?;
         c.within("velocity_window", self.velocity_window, 1e-3, 10.0, "a window [s]")?;
         c.within("hold_time", self.hold_time, 0.0, 60.0, "a time [s] (0 = no score memory)")?;

@@ -55,6 +55,12 @@ pub struct Counts {
     pub scenarios_failed: Vec<String>,
     pub scenarios_without_ground_truth: Vec<String>,
     pub single_observation_actor_frames: usize,
+    /// Actor-frames scored.
+    #[serde(default)]
+    pub actor_frames: usize,
+    /// Actor-frames inside the visibility scope, with `--visibility` (the rest are not evaluated).
+    #[serde(default)]
+    pub actor_frames_visible: Option<usize>,
 }
 
 /// The scenarios read from a folder, in path order, and the ones that failed.

@@ -14,15 +14,16 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::field::maf::ModeField;
 use crate::field::vrf::VrfField;
-use crate::geometry::{v2, Vec2};
+use crate::geometry::v2;
 use crate::plan::footprint::Footprint;
 use crate::predict::{Mode, ModePoint};
 use crate::scene::{AgentClass, AgentState};
-use crate::sim::contact::{distance, Box2};
+use crate::sim::contact::distance;
 
+use super::boxes::{actor_box, ego_box, CAR};
 use super::kalman::Kalman;
 use super::method::{Ablation, Method};
-use super::states::{Observed, States, HZ};
+use super::states::{States, HZ};
 use super::tracks::tracks;
 
 /// Scores of one scenario and what was skipped.
@@ -31,20 +32,6 @@ pub struct ScenarioScores {
     pub scores: BTreeMap<i64, BTreeMap<String, f64>>,
     /// Actor-frames scored from a single observation (no velocity yet).
     pub single_observation: usize,
-}
-
-const CAR: (f64, f64) = (4.5, 1.8);
-
-fn ego_box() -> Box2 {
-    Box2 { c: Vec2::zeros(), yaw: 0.0, length: CAR.0, width: CAR.1 }
-}
-
-fn actor_box(p: Vec2, vel: Vec2, known: Option<&Observed>) -> Box2 {
-    if let Some(o) = known {
-        return Box2 { c: p, yaw: o.yaw, length: o.length, width: o.width };
-    }
-    let yaw = if vel.norm() > 0.5 { vel.y.atan2(vel.x) } else { 0.0 };
-    Box2 { c: p, yaw, length: CAR.0, width: CAR.1 }
 }
 
 /// A SplitMix64 hash of the inputs, as a uniform number in [0, 1).
