@@ -160,7 +160,8 @@ pub fn travel(v: f64, a: f64, v_max: f64, t: f64) -> (f64, f64) {
     } else if a > 0.0 && v < v_max {
         let t_cap = (v_max - v) / a;
         let tt = t.min(t_cap);
-        let s = v * tt + 0.5 * a * tt * tt + v_max * (t - tt);
+        // (no cruise term before the cap: v_max may be infinite)
+        let s = v * tt + 0.5 * a * tt * tt + if t > tt { v_max * (t - tt) } else { 0.0 };
         (s, if t < t_cap { v + a * t } else { v_max })
     } else {
         (v * t, v)
