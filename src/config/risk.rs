@@ -26,6 +26,44 @@ pub enum ScoreVariant {
     Interaction,
 }
 
+/// How MC-Risk predicts an actor's motion relative to the ego on RiskBench states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RelativeMotion {
+    /// One mode: constant relative velocity.
+    Cv,
+    /// One mode: the relative velocity turning at the track's turn rate.
+    Ctrv,
+    /// One mode: the relative velocity changing at the track's acceleration along it.
+    Ca,
+    /// Three equally likely modes from the physics predictors, on the relative track: constant
+    /// velocity, constant turn rate of the relative velocity (CTRV) and constant acceleration (CA).
+    Physics,
+}
+
+/// How a RiskBench track's relative velocity is estimated (MC-Risk and Range).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tracker {
+    /// Least-squares slope over `velocity_window`.
+    LeastSquares,
+    /// The Kalman baseline's constant-velocity filter (`kalman_accel_noise`,
+    /// `kalman_position_noise`): filtered position and velocity.
+    Kalman,
+}
+
+/// How MC-Risk's field on RiskBench states attenuates along a predicted mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Attenuation {
+    /// The paper's height `q (s - s_pt)^2` with the path-aggregated virtual mass.
+    Path,
+    /// Time to conflict instead: the virtual mass times exp(-t / `conflict_time`), t the time
+    /// the mode reaches the point; the field also covers the actor's current position (a disc of
+    /// the start width), so an actor that does not move relative to the ego still has one.
+    Time,
+}
+
 /// Risk identification on scenarios with a map (`planner risk`) and on RiskBench.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -46,13 +84,38 @@ pub struct RiskParams {
     pub score_margin: f64,
     /// RiskBench tracks: velocity fitted over this much history [s]. Default 0.5.
     pub velocity_window: f64,
+    /// RiskBench tracks: relative acceleration and turn rate from the change of the fitted
+    /// velocity over this much history [s]. Default 0.25.
+    pub motion_window: f64,
+    /// MC-Risk on RiskBench: how the relative position and velocity are estimated. Default
+    /// least_squares.
+    pub tracker: Tracker,
+    /// MC-Risk on RiskBench: the relative-motion model. Default cv.
+    pub relative_motion: RelativeMotion,
+    /// MC-Risk on RiskBench: attenuation along a mode. Default path (the paper's).
+    pub attenuation: Attenuation,
+    /// MC-Risk on RiskBench with `path` attenuation: the field also covers the actor's current
+    /// position, a disc of the start width at the start height (the paper's field is zero behind
+    /// the path start). Default false.
+    pub start_disc: bool,
+    /// MC-Risk on RiskBench: time-to-conflict weighting, each footprint sample's field times
+    /// exp(-t / this), t the time the mode reaches the sample's foot point; 0 = off [s]. Default 0.
+    pub conflict_time: f64,
     /// Score memory [s]: an actor's score is at least its previous score decayed by
     /// exp(-dt / hold_time), so a risk once seen fades instead of flickering; 0 = off. Default 0.
     pub hold_time: f64,
+    /// Frame competition, every method but Random: each score times (score / the frame's largest
+    /// score)^this, so that an actor outscored by another in the same frame is damped; 0 = off
+    /// [-]. Default 0.
+    pub frame_share: f64,
     /// Kalman baseline: forecast horizon [s]. Default 3.0.
     pub kalman_horizon: f64,
     /// Kalman baseline: lead-time discount [s]. Default 1.5.
     pub kalman_discount: f64,
+    /// Kalman baseline: white-noise acceleration of the filter [m/s^2]. Default 2.0.
+    pub kalman_accel_noise: f64,
+    /// Kalman baseline: position measurement noise of the filter [m]. Default 0.3.
+    pub kalman_position_noise: f64,
     /// Seed of the random baseline [-]. Default 7.
     pub seed: u64,
     /// Score variant for `planner risk`. Default footprint.
@@ -69,9 +132,18 @@ impl Default for RiskParams {
             fov: 120.0,
             score_margin: 0.0,
             velocity_window: 0.5,
+            motion_window: 0.25,
+            tracker: Tracker::LeastSquares,
+            relative_motion: RelativeMotion::Cv,
+            attenuation: Attenuation::Path,
+            start_disc: false,
+            conflict_time: 0.0,
             hold_time: 0.0,
+            frame_share: 0.0,
             kalman_horizon: 3.0,
             kalman_discount: 1.5,
+            kalman_accel_noise: 2.0,
+            kalman_position_noise: 0.3,
             seed: 7,
             score: ScoreVariant::Footprint,
         }
@@ -86,8 +158,13 @@ impl RiskParams {
         c.within("fov", self.fov, 1.0, 360.0, "a field of view [deg]")?;
         c.within("score_margin", self.score_margin, 0.0, 50.0, "a margin [m]")?;
         c.within("velocity_window", self.velocity_window, 1e-3, 10.0, "a window [s]")?;
+        c.within("motion_window", self.motion_window, 1e-3, 10.0, "a window [s]")?;
+        c.within("conflict_time", self.conflict_time, 0.0, 1e3, "a time [s] (0 = off)")?;
         c.within("hold_time", self.hold_time, 0.0, 60.0, "a time [s] (0 = no score memory)")?;
+        c.within("frame_share", self.frame_share, 0.0, 100.0, "an exponent (0 = off)")?;
         c.within("kalman_horizon", self.kalman_horizon, 1e-3, 30.0, "a horizon [s]")?;
-        c.within("kalman_discount", self.kalman_discount, 1e-3, 1e3, "a discount time [s]")
+        c.within("kalman_discount", self.kalman_discount, 1e-3, 1e3, "a discount time [s]")?;
+        c.within("kalman_accel_noise", self.kalman_accel_noise, 1e-3, 100.0, "an acceleration noise [m/s^2]")?;
+        c.within("kalman_position_noise", self.kalman_position_noise, 1e-4, 10.0, "a position noise [m]")
     }
 }

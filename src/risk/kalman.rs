@@ -11,32 +11,36 @@ pub struct Kalman {
     p: [[f64; 4]; 4],
     /// Time of the last update [s].
     pub t: f64,
+    /// White-noise acceleration [m/s^2] and position measurement noise [m].
+    accel_noise: f64,
+    pos_noise: f64,
 }
 
 impl Kalman {
-    const ACCEL_NOISE: f64 = 2.0;
-    const POS_NOISE: f64 = 0.3;
+    /// Initial velocity variance [m^2/s^2]: the first velocity is unknown.
+    const VEL_VARIANCE: f64 = 100.0;
 
-    pub fn new(z: Vec2, t: f64) -> Kalman {
+    /// A filter at rest at the first measurement `z` at time `t`.
+    pub fn new(z: Vec2, t: f64, accel_noise: f64, pos_noise: f64) -> Kalman {
         let mut p = [[0.0; 4]; 4];
-        p[0][0] = Self::POS_NOISE.powi(2);
-        p[1][1] = Self::POS_NOISE.powi(2);
-        p[2][2] = 100.0;
-        p[3][3] = 100.0;
-        Kalman { x: [z.x, z.y, 0.0, 0.0], p, t }
+        p[0][0] = pos_noise.powi(2);
+        p[1][1] = pos_noise.powi(2);
+        p[2][2] = Self::VEL_VARIANCE;
+        p[3][3] = Self::VEL_VARIANCE;
+        Kalman { x: [z.x, z.y, 0.0, 0.0], p, t, accel_noise, pos_noise }
     }
 
     pub fn update(&mut self, z: Vec2, t: f64) {
         let dt = (t - self.t).max(0.0);
         self.t = t;
         let f = nalgebra::Matrix4::new(1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
-        let q = Self::ACCEL_NOISE.powi(2);
+        let q = self.accel_noise.powi(2);
         let (d2, d3, d4) = (dt * dt, dt * dt * dt / 2.0, dt.powi(4) / 4.0);
         let qm = nalgebra::Matrix4::new(d4, 0.0, d3, 0.0, 0.0, d4, 0.0, d3, d3, 0.0, d2, 0.0, 0.0, d3, 0.0, d2) * q;
         let x = f * nalgebra::Vector4::from(self.x);
         let p = f * nalgebra::Matrix4::from(self.p) * f.transpose() + qm;
         let h = nalgebra::Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
-        let s = h * p * h.transpose() + nalgebra::Matrix2::identity() * Self::POS_NOISE.powi(2);
+        let s = h * p * h.transpose() + nalgebra::Matrix2::identity() * self.pos_noise.powi(2);
         let Some(s_inv) = s.try_inverse() else { return };
         let k = p * h.transpose() * s_inv;
         let y = nalgebra::Vector2::new(z.x, z.y) - h * x;

@@ -5,6 +5,7 @@ pub mod boxes;
 pub mod cv;
 pub mod dataset;
 pub mod kalman;
+pub mod mc_risk;
 pub mod method;
 pub mod metrics;
 pub mod recording;

@@ -179,7 +179,7 @@ impl Camera {
 /// The visibility mask of every actor-frame of `states`.
 pub fn mask(states: &States, p: &RiskParams) -> Mask {
     let camera = Camera::new(p);
-    tracks(states, p.velocity_window)
+    tracks(states, p.velocity_window, p.motion_window)
         .iter()
         .map(|(frame, actors)| {
             let boxes: Vec<(Box2, bool)> = actors
@@ -252,9 +252,8 @@ mod tests {
         // A box reaching into range is met by a ray first: seen although its centre is beyond.
         assert_eq!(Camera::new(&p).visible(&[(car(51.5, 0.0), true)]), [true]);
         // A box around the ego does not blind it.
-        assert_eq!(
-            Camera::new(&params(VisibilityShape::Exact)).visible(&[(car(0.5, 0.0), true), (car(20.0, 0.0), true)])[1],
-            true
+        assert!(
+            Camera::new(&params(VisibilityShape::Exact)).visible(&[(car(0.5, 0.0), true), (car(20.0, 0.0), true)])[1]
         );
     }
 }

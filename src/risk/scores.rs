@@ -11,17 +11,13 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::config::Config;
-use crate::field::maf::ModeField;
-use crate::field::vrf::VrfField;
-use crate::geometry::v2;
-use crate::plan::footprint::Footprint;
-use crate::predict::{Mode, ModePoint};
-use crate::scene::{AgentClass, AgentState};
+use crate::config::{Config, RiskParams, Tracker};
+use crate::geometry::{v2, Vec2};
 use crate::sim::contact::distance;
 
-use super::boxes::{actor_box, ego_box, CAR};
+use super::boxes::{actor_box, ego_box};
 use super::kalman::Kalman;
+use super::mc_risk::McRisk;
 use super::method::{Ablation, Method};
 use super::states::{States, HZ};
 use super::tracks::tracks;
@@ -51,6 +47,27 @@ fn uniform(seed: u64, parts: &[&str]) -> f64 {
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// Frame competition: each score times (score / the frame's largest)^`w`.
+fn share(row: &mut BTreeMap<String, f64>, w: f64) {
+    let top = row.values().copied().fold(0.0, f64::max);
+    if top > 0.0 {
+        for v in row.values_mut() {
+            *v *= (*v / top).powf(w);
+        }
+    }
+}
+
+/// The actor's Kalman filter, updated with its position `p` at `t`.
+fn filter<'a>(filters: &'a mut BTreeMap<String, Kalman>, id: &str, p: Vec2, t: f64, s: &RiskParams) -> &'a Kalman {
+    let kf = filters
+        .entry(id.to_string())
+        .or_insert_with(|| Kalman::new(p, t, s.kalman_accel_noise, s.kalman_position_noise));
+    if kf.t < t {
+        kf.update(p, t);
+    }
+    kf
+}
+
 /// Scores every (frame, actor) of `states` with `method`.
 pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) -> ScenarioScores {
     let s = &cfg.risk;
@@ -61,23 +78,12 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
         Ablation::NoRpf => cfg.field.ablation.no_rpf = true,
         Ablation::None => {}
     }
-    let maf = cfg.effective_maf();
-    // The ego footprint, grown by the score margin, sampled a little more densely when grown.
-    let grow = cfg.risk.score_margin;
-    let extra = if grow > 0.0 { 2 } else { 0 };
-    let footprint = Footprint::new(
-        CAR.0 + 2.0 * grow,
-        CAR.1 + 2.0 * grow,
-        0.0,
-        cfg.plan.footprint_samples_long + extra,
-        cfg.plan.footprint_samples_lat + extra,
-    );
-    let steps = (cfg.prediction.horizon / cfg.prediction.dt).round() as usize;
+    let mc = McRisk::new(&cfg);
     let mut out = ScenarioScores::default();
     let mut filters: BTreeMap<String, Kalman> = BTreeMap::new();
     // Score memory: (time, held score) per actor.
     let mut held: BTreeMap<String, (f64, f64)> = BTreeMap::new();
-    for (frame, actors) in tracks(states, s.velocity_window) {
+    for (frame, actors) in tracks(states, s.velocity_window, s.motion_window) {
         let t = frame as f64 / HZ;
         let mut row = BTreeMap::new();
         for (id, mut tr) in actors {
@@ -91,38 +97,15 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
             }
             let value = match method {
                 Method::McRisk => {
-                    let class = known.map_or(AgentClass::Car, |o| o.class);
-                    if class.is_vru() && !cfg.field.ablation.no_vrf {
-                        let st = AgentState {
-                            t,
-                            pos: tr.pos,
-                            yaw: known.map_or(0.0, |o| o.yaw),
-                            v: tr.vel.norm(),
-                            vel: tr.vel,
-                            acc: 0.0,
-                        };
-                        let f = VrfField::new(&st, class, &cfg.field.vrf);
-                        footprint.samples.iter().map(|b| f.value(v2(b.x, b.y))).fold(0.0, f64::max)
-                    } else {
-                        let points = (0..=steps)
-                            .map(|k| {
-                                let tau = k as f64 * cfg.prediction.dt;
-                                ModePoint { t: tau, pos: tr.pos + tr.vel * tau, v: tr.vel.norm() }
-                            })
-                            .collect();
-                        let (m_v, t_factor) = (maf.mass.get(class), maf.type_factor.get(class));
-                        match ModeField::new(&Mode { probability: 1.0, points }, m_v, t_factor, &maf) {
-                            Some(f) => footprint.samples.iter().map(|b| f.value(v2(b.x, b.y))).fold(0.0, f64::max),
-                            None => 0.0,
-                        }
+                    if s.tracker == Tracker::Kalman && known.is_none() {
+                        let kf = filter(&mut filters, &id, tr.pos, t, s);
+                        (tr.pos, tr.vel) = (v2(kf.x[0], kf.x[1]), v2(kf.x[2], kf.x[3]));
                     }
+                    mc.score(&tr, known, t)
                 }
                 Method::Range => 1.0 / (1.0 + distance(&ego_box(), &actor_box(tr.pos, tr.vel, known))),
                 Method::Kalman => {
-                    let kf = filters.entry(id.clone()).or_insert_with(|| Kalman::new(tr.pos, t));
-                    if kf.t < t {
-                        kf.update(tr.pos, t);
-                    }
+                    let kf = filter(&mut filters, &id, tr.pos, t, s);
                     let (p, v) = (v2(kf.x[0], kf.x[1]), v2(kf.x[2], kf.x[3]));
                     let n = (s.kalman_horizon / 0.1).round() as usize;
                     (0..=n)
@@ -144,6 +127,9 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
                 value
             };
             row.insert(id, value);
+        }
+        if s.frame_share > 0.0 && method != Method::Random {
+            share(&mut row, s.frame_share);
         }
         out.scores.insert(frame, row);
     }

@@ -9,3 +9,4 @@ mod plan;
 mod predict;
 mod replay;
 mod risk;
+mod risk_eval;

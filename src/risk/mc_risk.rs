@@ -1,0 +1,266 @@
+//! MC-Risk's actor score on RiskBench states: the largest value of the actor's own field over the
+//! ego footprint grown by `risk.score_margin` on every side.
+//!
+//! The ego sits at the origin of the ego frame, so the actor's field is built from its motion
+//! relative to the ego (the ego's own motion is in the relative track). The relative-motion model
+//! (`risk.relative_motion`) gives one mode (constant relative velocity) or three equally likely
+//! modes from the physics predictors, rolled out on the relative track: constant velocity, a
+//! relative velocity turning at the track's turn rate (CTRV) and one changing at the track's
+//! acceleration along it (CA). Each mode's MAF is the paper's: Gaussian cross-section of width
+//! `sigma(s)`, height `q (s - s_pt)^2`, times the path-aggregated virtual mass of the actor's class
+//! (a car when unknown) at the relative speed, and the mode probability; the modes' fields add up.
+//! With `risk.conflict_time` T > 0 each footprint sample's contribution is weighted by
+//! exp(-t / T), t the time the mode reaches the sample's foot point (time-to-conflict weighting).
+//! A VRU with a known class (recordings) is scored by its VRF instead.
+
+use crate::config::{Attenuation, Config, MafParams, RelativeMotion, VrfParams};
+use crate::field::maf::{virtual_mass, ModeField};
+use crate::field::vrf::VrfField;
+use crate::geometry::{Aabb, Vec2};
+use crate::plan::footprint::Footprint;
+use crate::predict::physics::{rollout, Model};
+use crate::predict::{Kinematics, Mode, ModePoint};
+use crate::scene::{AgentClass, AgentState};
+
+use super::boxes::CAR;
+use super::states::Observed;
+use super::tracks::Track;
+
+/// Bounds on the relative acceleration and turn rate a mode extrapolates (beyond them the
+/// estimate is a track glitch, e.g. an actor re-entering the view): 1 g and 1 rad/s.
+const MAX_ACCEL: f64 = 9.81;
+const MAX_TURN_RATE: f64 = 1.0;
+
+/// Scores actors with MC-Risk under one config (ablation already applied).
+pub struct McRisk {
+    maf: MafParams,
+    vrf: VrfParams,
+    no_vrf: bool,
+    footprint: Footprint,
+    /// The footprint samples' bounding box: modes that cannot reach it score 0 unbuilt.
+    reach: Aabb,
+    models: Vec<Model>,
+    steps: usize,
+    dt: f64,
+    attenuation: Attenuation,
+    start_disc: bool,
+    conflict_time: f64,
+}
+
+/// One mode ready for footprint queries: its field (None when it does not move), its points,
+/// and the virtual mass at its start.
+struct Built {
+    field: Option<ModeField>,
+    points: Vec<ModePoint>,
+    probability: f64,
+    start_mass: f64,
+}
+
+impl McRisk {
+    pub fn new(cfg: &Config) -> McRisk {
+        // The ego footprint, grown by the score margin, sampled a little more densely when grown.
+        let grow = cfg.risk.score_margin;
+        let extra = if grow > 0.0 { 2 } else { 0 };
+        let footprint = Footprint::new(
+            CAR.0 + 2.0 * grow,
+            CAR.1 + 2.0 * grow,
+            0.0,
+            cfg.plan.footprint_samples_long + extra,
+            cfg.plan.footprint_samples_lat + extra,
+        );
+        let reach = Aabb::of(footprint.samples.iter().copied());
+        let models = match cfg.risk.relative_motion {
+            RelativeMotion::Cv => vec![Model::Cv],
+            RelativeMotion::Ctrv => vec![Model::Ctrv],
+            RelativeMotion::Ca => vec![Model::Ca],
+            RelativeMotion::Physics => vec![Model::Cv, Model::Ctrv, Model::Ca],
+        };
+        McRisk {
+            maf: cfg.effective_maf(),
+            vrf: cfg.field.vrf.clone(),
+            no_vrf: cfg.field.ablation.no_vrf,
+            footprint,
+            reach,
+            models,
+            steps: (cfg.prediction.horizon / cfg.prediction.dt).round().max(1.0) as usize,
+            dt: cfg.prediction.dt,
+            attenuation: cfg.risk.attenuation,
+            start_disc: cfg.risk.start_disc,
+            conflict_time: cfg.risk.conflict_time,
+        }
+    }
+
+    /// The score of an actor with track `tr` at time `t` (what a recording knows in `known`).
+    pub fn score(&self, tr: &Track, known: Option<&Observed>, t: f64) -> f64 {
+        let class = known.map_or(AgentClass::Car, |o| o.class);
+        if class.is_vru() && !self.no_vrf {
+            let st = AgentState {
+                t,
+                pos: tr.pos,
+                yaw: known.map_or(0.0, |o| o.yaw),
+                v: tr.vel.norm(),
+                vel: tr.vel,
+                acc: 0.0,
+            };
+            let f = VrfField::new(&st, class, &self.vrf);
+            return self.footprint.samples.iter().map(|b| f.value(*b)).fold(0.0, f64::max);
+        }
+        let (m_v, t_factor) = (self.maf.mass.get(class), self.maf.type_factor.get(class));
+        let built: Vec<Built> = self
+            .modes(tr)
+            .into_iter()
+            .filter(|m| self.may_reach(&m.points))
+            .map(|m| Built {
+                field: ModeField::new(&m, m_v, t_factor, &self.maf),
+                start_mass: virtual_mass(&self.maf, m_v, t_factor, m.points[0].v),
+                probability: m.probability,
+                points: m.points,
+            })
+            .filter(|b| b.field.is_some() || self.attenuation == Attenuation::Time)
+            .collect();
+        if built.is_empty() {
+            return 0.0;
+        }
+        self.footprint
+            .samples
+            .iter()
+            .map(|b| built.iter().map(|m| self.sample_value(m, *b)).sum::<f64>())
+            .fold(0.0, f64::max)
+    }
+
+    /// The relative-motion modes of a track, equally likely.
+    pub fn modes(&self, tr: &Track) -> Vec<Mode> {
+        let speed = tr.vel.norm();
+        let yaw = if speed > 0.0 { tr.vel.y.atan2(tr.vel.x) } else { 0.0 };
+        let along = if speed > 0.0 { tr.acc.dot(&tr.vel) / speed } else { 0.0 };
+        let state = AgentState { t: 0.0, pos: tr.pos, yaw, v: speed, vel: tr.vel, acc: 0.0 };
+        let k = Kinematics {
+            state,
+            acc: along.clamp(-MAX_ACCEL, MAX_ACCEL),
+            yaw_rate: tr.turn_rate.clamp(-MAX_TURN_RATE, MAX_TURN_RATE),
+        };
+        let p = 1.0 / self.models.len() as f64;
+        self.models.iter().map(|&m| Mode { probability: p, points: rollout(m, &k, self.steps, self.dt) }).collect()
+    }
+
+    /// Whether a mode's field (within `cutoff_sigmas * sigma_max` of its path) can touch a sample.
+    fn may_reach(&self, points: &[ModePoint]) -> bool {
+        let r = self.maf.cutoff_sigmas * self.maf.sigma_max;
+        let b = Aabb::of(points.iter().map(|p| p.pos)).expanded(r);
+        b.min.x <= self.reach.max.x
+            && b.max.x >= self.reach.min.x
+            && b.min.y <= self.reach.max.y
+            && b.max.y >= self.reach.min.y
+    }
+
+    /// One mode's field at a footprint sample `b`.
+    fn sample_value(&self, m: &Built, b: Vec2) -> f64 {
+        let weight = |t: f64| if self.conflict_time > 0.0 { (-t / self.conflict_time).exp() } else { 1.0 };
+        let foot = m.field.as_ref().and_then(|f| f.tube.nearest(b).map(|foot| (f, foot)));
+        match (self.attenuation, foot) {
+            (Attenuation::Path, Some((f, foot))) => {
+                let v = f.value_at(&foot);
+                if v == 0.0 {
+                    0.0
+                } else {
+                    v * weight(time_at(&m.points, f.foot_station(&foot)))
+                }
+            }
+            (Attenuation::Path, None) => match (&m.field, self.start_disc) {
+                (Some(f), true) => {
+                    let p0 = m.points[0];
+                    f.height(0.0) * self.cross_section((b - p0.pos).norm_squared(), f.sigma(0.0, p0.v))
+                }
+                _ => 0.0,
+            },
+            (Attenuation::Time, Some((f, foot))) => {
+                let s = f.foot_station(&foot);
+                let (t, v) = time_speed_at(&m.points, s);
+                let g = self.cross_section(foot.d2, f.sigma(s, v));
+                m.probability * f.mass * g * weight(t)
+            }
+            (Attenuation::Time, None) => {
+                // The actor's current position: a disc of the start width.
+                let p0 = m.points[0];
+                let sigma = (self.maf.k_v * p0.v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max);
+                m.probability * m.start_mass * self.cross_section((b - p0.pos).norm_squared(), sigma)
+            }
+        }
+    }
+
+    /// The Gaussian cross-section at squared distance `d2`, truncated beyond `cutoff_sigmas`.
+    fn cross_section(&self, d2: f64, sigma: f64) -> f64 {
+        let x = 0.5 * d2 / (sigma * sigma);
+        if x > 0.5 * self.maf.cutoff_sigmas * self.maf.cutoff_sigmas {
+            0.0
+        } else {
+            (-x).exp()
+        }
+    }
+}
+
+/// The time and speed at which a mode reaches arc length `s` (linear between points).
+fn time_speed_at(points: &[ModePoint], s: f64) -> (f64, f64) {
+    let mut acc = 0.0;
+    for w in points.windows(2) {
+        let len = (w[1].pos - w[0].pos).norm();
+        if acc + len >= s && len > 0.0 {
+            let a = (s - acc) / len;
+            return (w[0].t + (w[1].t - w[0].t) * a, w[0].v + (w[1].v - w[0].v) * a);
+        }
+        acc += len;
+    }
+    points.last().map_or((0.0, 0.0), |p| (p.t, p.v))
+}
+
+/// The time a mode reaches arc length `s` (linear between points; its end time beyond).
+fn time_at(points: &[ModePoint], s: f64) -> f64 {
+    time_speed_at(points, s).0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::v2;
+
+    fn track(pos: Vec2, vel: Vec2) -> Track {
+        Track { pos, vel, acc: Vec2::zeros(), turn_rate: 0.0, observations: 5 }
+    }
+
+    #[test]
+    fn an_oncoming_actor_scores_a_passing_one_does_not() {
+        let cfg = Config::default();
+        let m = McRisk::new(&cfg);
+        // 20 m ahead closing at 10 m/s on the ego's line; 20 m ahead, 15 m to the side, parallel.
+        let on = m.score(&track(v2(20.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
+        let off = m.score(&track(v2(20.0, 15.0), v2(-10.0, 0.0)), None, 0.0);
+        assert!(on > 0.0 && off == 0.0, "{on} {off}");
+        // Time weighting lowers the score of an actor reaching the ego later.
+        let mut c = cfg.clone();
+        c.risk.conflict_time = 1.0;
+        let w = McRisk::new(&c);
+        let near = w.score(&track(v2(10.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
+        let far = w.score(&track(v2(40.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
+        assert!(near > far && far > 0.0, "{near} {far}");
+    }
+
+    #[test]
+    fn physics_modes_follow_the_relative_turn() {
+        let mut cfg = Config::default();
+        cfg.risk.relative_motion = RelativeMotion::Physics;
+        let m = McRisk::new(&cfg);
+        let tr = Track { turn_rate: 0.5, ..track(v2(10.0, 0.0), v2(0.0, 5.0)) };
+        let modes = m.modes(&tr);
+        assert_eq!(modes.len(), 3);
+        assert!((modes.iter().map(|m| m.probability).sum::<f64>() - 1.0).abs() < 1e-12);
+        // CTRV turns left of CV (counter-clockwise turn of the relative velocity).
+        let (cv, ctrv) = (modes[0].points.last().unwrap().pos, modes[1].points.last().unwrap().pos);
+        assert!(ctrv.x < cv.x, "{cv:?} {ctrv:?}");
+        assert!((time_at(&modes[0].points, 5.0) - 1.0).abs() < 1e-9);
+        // An accelerating relative velocity: the CA mode runs ahead of CV, finite.
+        let tr = Track { acc: v2(0.0, 2.0), ..track(v2(10.0, 0.0), v2(0.0, 5.0)) };
+        let modes = m.modes(&tr);
+        let (cv, ca) = (modes[0].points.last().unwrap().pos, modes[2].points.last().unwrap().pos);
+        assert!(ca.y.is_finite() && ca.y > cv.y, "{cv:?} {ca:?}");
+    }
+}
