@@ -11,3 +11,4 @@ mod predict;
 mod reference;
 mod replay;
 mod risk;
+mod risk_eval;
