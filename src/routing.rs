@@ -3,8 +3,8 @@
 
 use std::collections::BinaryHeap;
 
-use crate::geometry::{wrap_angle, Polyline, Vec2};
-use crate::scene::{Goal, Map};
+use crate::geometry::{wrap_angle, Polygon, Polyline, Vec2};
+use crate::scene::{Goal, GoalShape, GoalState, Map};
 
 /// Lanes from `start` following, at each fork, the successor whose end heading turns least
 /// from the current lane's end, until `length` metres are covered or the graph ends.
@@ -35,10 +35,10 @@ pub fn straightest(map: &Map, start: usize, length: f64) -> Vec<usize> {
     route
 }
 
-/// Where along the reference the goal is [m]: the projection of the goal's shapes' centre, or,
-/// for a lane goal, of a point 5 m into the first goal lane on the route. None for a goal without
-/// a place or off the route.
-pub fn goal_station(map: &Map, route: &[usize], reference: &Polyline, goal: &Goal) -> Option<f64> {
+/// Where along the reference a goal state is [m]: the projection of its shapes' centre, or, for
+/// a lane goal, of a point 5 m into the first goal lane on the route. None for a goal without a
+/// place or off the route.
+pub fn goal_station(map: &Map, route: &[usize], reference: &Polyline, goal: &GoalState) -> Option<f64> {
     let target = if !goal.lanes.is_empty() {
         let i = route.iter().find(|i| goal.lanes.contains(i))?;
         let c = &map.lanes[*i].centerline;
@@ -51,17 +51,121 @@ pub fn goal_station(map: &Map, route: &[usize], reference: &Polyline, goal: &Goa
     Some(reference.project(target).s)
 }
 
-/// The lanes a goal lies on: its own goal lanes, or the lanes containing a shape's centre.
-pub fn goal_lanes(map: &Map, goal: &Goal) -> Vec<usize> {
+/// Where along the reference the ego leaves a goal state's region [m]: the farthest station of
+/// the shapes' outlines within half a lane of the reference. None for a goal without a place or
+/// off the reference.
+pub fn goal_exit(reference: &Polyline, goal: &GoalState) -> Option<f64> {
+    // Outline points this close to the reference belong to the route's lanes [m].
+    const NEAR: f64 = 4.0;
+    let outline = |shape: &GoalShape| -> Vec<Vec2> {
+        match shape {
+            GoalShape::Circle { center, radius } => {
+                let s = reference.project(*center).s;
+                let t = reference.tangent_at(s);
+                vec![center + t * *radius, *center]
+            }
+            GoalShape::Polygon(p) => p.points.clone(),
+        }
+    };
+    goal.shapes
+        .iter()
+        .flat_map(outline)
+        .filter_map(|p| {
+            let pr = reference.project(p);
+            (pr.d.abs() <= NEAR).then_some(pr.s)
+        })
+        .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.max(s))))
+}
+
+/// The lanes a goal state lies on: its own goal lanes, or the lanes its shapes overlap.
+pub fn goal_lanes(map: &Map, goal: &GoalState) -> Vec<usize> {
     if !goal.lanes.is_empty() {
         return goal.lanes.clone();
     }
-    (0..map.lanes.len()).filter(|&i| goal.shapes.iter().any(|s| map.lanes[i].polygon.contains(s.center()))).collect()
+    (0..map.lanes.len()).filter(|&i| goal.shapes.iter().any(|s| overlaps(&map.lanes[i].polygon, s))).collect()
 }
 
-/// The shortest lane route from `start` to any lane of the goal.
+/// Whether a lane polygon and a goal shape share area (tested on vertices, edge crossings and
+/// points around a circle).
+fn overlaps(poly: &Polygon, shape: &GoalShape) -> bool {
+    let outline: Vec<Vec2> = match shape {
+        GoalShape::Circle { center, radius } => (0..16)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 16.0;
+                center + Vec2::new(a.cos(), a.sin()) * *radius
+            })
+            .chain(std::iter::once(*center))
+            .collect(),
+        GoalShape::Polygon(p) => p.points.clone(),
+    };
+    if outline.iter().any(|p| poly.contains(*p)) || poly.points.iter().any(|p| shape.contains(*p)) {
+        return true;
+    }
+    let edges =
+        |pts: &[Vec2]| -> Vec<(Vec2, Vec2)> { (0..pts.len()).map(|k| (pts[k], pts[(k + 1) % pts.len()])).collect() };
+    let (a, b) = (edges(&poly.points), edges(&outline));
+    a.iter().any(|e| b.iter().any(|f| segments_cross(e.0, e.1, f.0, f.1)))
+}
+
+fn segments_cross(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
+    let side = |p: Vec2, q: Vec2, r: Vec2| crate::geometry::cross(q - p, r - p);
+    let (d1, d2, d3, d4) = (side(a, b, c), side(a, b, d), side(c, d, a), side(c, d, b));
+    d1 * d2 < 0.0 && d3 * d4 < 0.0
+}
+
+/// How far a route to a goal goes on beyond the goal lane [m].
+pub const ROUTE_BEYOND_GOAL: f64 = 150.0;
+
+/// `route` continued along the straightest successors for `length` metres more (so that a goal
+/// lane is not where the road seems to end).
+pub fn extended(map: &Map, mut route: Vec<usize>, length: f64) -> Vec<usize> {
+    let Some(&last) = route.last() else { return route };
+    for j in straightest(map, last, length).into_iter().skip(1) {
+        if route.contains(&j) {
+            break;
+        }
+        route.push(j);
+    }
+    route
+}
+
+/// The shortest lane route from `start` to a lane of any of the goal's states.
 pub fn route_to_goal(map: &Map, start: usize, goal: &Goal) -> Option<Vec<usize>> {
-    shortest_route(map, start, &goal_lanes(map, goal))
+    let lanes: Vec<usize> = goal.states.iter().flat_map(|g| goal_lanes(map, g)).collect();
+    shortest_route(map, start, &lanes)
+}
+
+/// The route from `start` to the reachable lane that passes closest to `target` (a best effort
+/// when the goal's own lanes cannot be reached).
+pub fn route_towards(map: &Map, start: usize, target: Vec2) -> Vec<usize> {
+    let reachable = reachable(map, start);
+    let best = reachable
+        .iter()
+        .copied()
+        .min_by(|&a, &b| {
+            let d = |i: usize| {
+                map.lanes[i].centerline.project(target).d.abs()
+                    + (map.lanes[i].centerline.project(target).foot - target).norm()
+            };
+            d(a).total_cmp(&d(b)).then(a.cmp(&b))
+        })
+        .unwrap_or(start);
+    shortest_route(map, start, &[best]).unwrap_or_else(|| vec![start])
+}
+
+/// Every lane reachable from `start` along successors and same-direction lane changes.
+fn reachable(map: &Map, start: usize) -> Vec<usize> {
+    let mut seen = vec![false; map.lanes.len()];
+    let mut stack = vec![start];
+    while let Some(i) = stack.pop() {
+        if std::mem::replace(&mut seen[i], true) {
+            continue;
+        }
+        let l = &map.lanes[i];
+        stack.extend(l.successors.iter().copied());
+        stack.extend([l.left, l.right].into_iter().flatten().filter(|n| n.same_direction).map(|n| n.lane));
+    }
+    (0..map.lanes.len()).filter(|&i| seen[i]).collect()
 }
 
 /// Dijkstra over successors (cost: lane length) and same-direction lane changes (cost 20 m).

@@ -6,6 +6,7 @@ mod import;
 pub mod plan;
 mod replay;
 mod risk;
+mod summary;
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -37,7 +38,7 @@ pub enum Command {
     /// Plan the ego trajectory with the risk-aware MPC: DIR/plan.json and DIR/plan.svg (the default).
     Plan(plan::PlanArgs),
     /// Closed-loop replay: DIR/report.json, steps.csv, replay.svg, replay-animated.svg (and solution.xml for CommonRoad).
-    Replay(replay::ReplayArgs),
+    Replay(replay::ReplayCmd),
     /// Render the risk field of a scenario at one instant: DIR/field.svg and DIR/field.json.
     Field(field::FieldArgs),
     /// Risk identification along the ego's closed-loop path: DIR/risk.json and DIR/risk.svg.

@@ -1,27 +1,55 @@
-//! `planner replay`: closed-loop replay of one scenario, or of every scenario in a folder (in
-//! parallel on all cores) with a summary table.
+//! `planner replay`: closed-loop replay of one scenario (every ego of it at once), or of every
+//! scenario in a folder (in parallel, optionally one shard of them) with a summary; `planner
+//! replay merge` combines the summaries of shards.
 
 use std::path::{Path, PathBuf};
 
-use clap::Args;
-use serde::Serialize;
+use clap::{Args, Subcommand};
 
 use planner::config::Config;
+use planner::io::solution::ProblemSolution;
 use planner::sim::metrics::timing;
-use planner::sim::{ClosedLoop, ReplayOptions, Report, Timing, Trace};
+use planner::sim::{replay_all, ReplayOptions, Report, Timing, Trace};
 use planner::InputError;
+
+use super::summary::{self, Row, TimingRow};
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct ReplayCmd {
+    #[command(subcommand)]
+    pub sub: Option<ReplaySub>,
+    #[command(flatten)]
+    pub args: ReplayArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ReplaySub {
+    /// Combine the summaries of shards (`replay --scenarios D --shard K/N` runs) into one.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Output folders of the shards.
+    #[arg(long, num_args = 1.., required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Where to write the merged summary.
+    #[arg(long)]
+    pub out: PathBuf,
+}
 
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// One scenario file (TOML, or CommonRoad .xml: also writes DIR/solution.xml).
-    #[arg(long, conflicts_with = "scenarios", required_unless_present = "scenarios")]
+    #[arg(long, conflicts_with = "scenarios")]
     pub scenario: Option<PathBuf>,
     /// A folder of scenarios: replay them all and write a summary.
     #[arg(long)]
     pub scenarios: Option<PathBuf>,
     /// Output directory.
     #[arg(long)]
-    pub out: PathBuf,
+    pub out: Option<PathBuf>,
     /// Replan every K scenario steps (default: every plan.dt seconds).
     #[arg(long, conflicts_with = "replan_period")]
     pub replan_every: Option<usize>,
@@ -37,9 +65,21 @@ pub struct ReplayArgs {
     /// Threads for a folder of scenarios (default: all cores); the files written do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Replay only shard K of N of the folder's scenarios (every N-th, from the K-th).
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// A Python with the CommonRoad reference tools (commonroad-io, commonroad-drivability-checker):
+    /// check every solution file with them (default: $PLANNER_COMMONROAD_PYTHON, if set).
+    #[arg(long)]
+    pub check_with: Option<PathBuf>,
 }
 
-pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
+pub fn run(c: &ReplayCmd) -> anyhow::Result<()> {
+    if let Some(ReplaySub::Merge(m)) = &c.sub {
+        return summary::merge(&m.inputs, &m.out);
+    }
+    let a = &c.args;
+    let out = a.out.clone().ok_or_else(|| InputError::new("--out", "out", "expected an output directory"))?;
     let cfg = super::load_config(a.config.as_deref())?;
     let opts = ReplayOptions {
         replan_every: a.replan_every,
@@ -47,44 +87,79 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
         reactive: a.reactive,
         keep_perceptions: false,
     };
-    super::ensure_dir(&a.out)?;
+    super::ensure_dir(&out)?;
+    let check = a.check_with.clone().or_else(|| std::env::var_os("PLANNER_COMMONROAD_PYTHON").map(PathBuf::from));
     match (&a.scenario, &a.scenarios) {
         (Some(s), _) => {
-            let (report, timing) = replay_one(s, &a.out, &cfg, &opts)?;
-            println!("{}", summary_line(&report, &timing));
-            println!("wrote {}", a.out.display());
+            let done = replay_one(s, &out, &cfg, &opts)?;
+            for (r, t) in &done.runs {
+                println!("{}", summary_line(r, t));
+            }
+            if let (Some(py), Some(sol)) = (&check, &done.solution) {
+                let checks = summary::check(py, &[(s.clone(), sol.clone(), done.logged.clone())], &out)?;
+                println!("reference checks: {}", serde_json::to_string(&checks[0])?);
+            }
+            println!("wrote {}", out.display());
             Ok(())
         }
-        (None, Some(dir)) => batch(dir, &a.out, &cfg, &opts, a.threads),
-        (None, None) => unreachable!("clap requires one of them"),
+        (None, Some(dir)) => batch(dir, &out, &cfg, &opts, a, check.as_deref()),
+        (None, None) => {
+            Err(InputError::new("--scenario", "scenario", "expected --scenario FILE or --scenarios FOLDER").into())
+        }
     }
 }
 
-/// Replays one scenario and writes its files into `out`.
-pub fn replay_one(path: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::Result<(Report, Timing)> {
+/// What one scenario's replay wrote.
+pub struct Replayed {
+    /// Each ego's report and timing (the main ego first).
+    pub runs: Vec<(Report, Timing)>,
+    /// The solution file, for CommonRoad scenarios.
+    pub solution: Option<PathBuf>,
+    /// The logged egos' obstacle ids (not traffic, left out of the reference checks).
+    pub logged: Vec<String>,
+}
+
+/// Replays one scenario and writes its files into `out` (the main ego's; each further ego's in
+/// `out/problem-<id>/`).
+pub fn replay_one(path: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::Result<Replayed> {
     let scenario = super::load_scenario(path, cfg)?;
     let started = std::time::Instant::now();
-    let (report, trace) = ClosedLoop::new(&scenario, cfg, *opts, &path.display().to_string())?.run();
-    let timing = timing(&trace, started.elapsed().as_secs_f64() * 1e3);
+    let runs = replay_all(&scenario, cfg, opts, &path.display().to_string())?;
+    let total_ms = started.elapsed().as_secs_f64() * 1e3;
     super::ensure_dir(&out.to_path_buf())?;
-    super::write(&out.join("report.json"), &serde_json::to_string_pretty(&report)?)?;
-    super::write(&out.join("timing.json"), &serde_json::to_string_pretty(&timing)?)?;
-    super::write(&out.join("timing.csv"), &timing_csv(&trace))?;
-    super::write(&out.join("steps.csv"), &steps_csv(&trace))?;
-    super::write(&out.join("replay.svg"), &planner::plot::replay::render(&scenario, &report, &trace)?)?;
-    super::write(&out.join("replay-animated.svg"), &planner::plot::animation::render(&scenario, &trace))?;
-    if scenario.commonroad.is_some() {
-        super::write(
-            &out.join("solution.xml"),
-            &planner::io::solution::write(&scenario, &driven(&trace), &cfg.commonroad)?,
-        )?;
+    let egos = scenario.egos();
+    let mut solutions = Vec::new();
+    let mut reports = Vec::new();
+    for (k, ((report, trace), (ego, problem, _))) in runs.iter().zip(&egos).enumerate() {
+        let dir = if k == 0 { out.to_path_buf() } else { out.join(format!("problem-{}", problem.unwrap_or(k as i64))) };
+        super::ensure_dir(&dir)?;
+        let timing = timing(trace, total_ms);
+        super::write(&dir.join("report.json"), &serde_json::to_string_pretty(report)?)?;
+        super::write(&dir.join("timing.json"), &serde_json::to_string_pretty(&timing)?)?;
+        super::write(&dir.join("timing.csv"), &timing_csv(trace))?;
+        super::write(&dir.join("steps.csv"), &steps_csv(trace))?;
+        if k == 0 {
+            super::write(&dir.join("replay.svg"), &planner::plot::replay::render(&scenario, report, trace)?)?;
+            super::write(&dir.join("replay-animated.svg"), &planner::plot::animation::render(&scenario, trace))?;
+        }
+        if let Some(id) = problem {
+            solutions.push(ProblemSolution {
+                planning_problem_id: *id,
+                body: &ego.body,
+                states: trace.steps.iter().map(|s| (s.t, s.state)).collect(),
+            });
+        }
+        reports.push((report.clone(), timing));
     }
-    Ok((report, timing))
-}
-
-/// The driven states with their times (for the solution file).
-fn driven(trace: &Trace) -> Vec<(f64, planner::scene::VehicleState)> {
-    trace.steps.iter().map(|s| (s.t, s.state)).collect()
+    let solution = if scenario.commonroad.is_some() {
+        let p = out.join("solution.xml");
+        super::write(&p, &planner::io::solution::write(&scenario, &solutions, &cfg.commonroad)?)?;
+        Some(p)
+    } else {
+        None
+    };
+    let logged = egos.iter().filter_map(|e| e.2.map(|a| a.id.clone())).collect();
+    Ok(Replayed { runs: reports, solution, logged })
 }
 
 fn steps_csv(trace: &Trace) -> String {
@@ -133,7 +208,7 @@ fn summary_line(r: &Report, timing: &Timing) -> String {
     format!(
         "{}: goal {}, collision {}, min distance {:.2} m, progress {:.1} m, comfort violations {}, p95 compute {:.1} ms, {:.0}x real time",
         r.scenario,
-        goal_text(r),
+        summary::goal_text(r),
         r.collision.as_ref().map_or("none".to_string(), |c| format!("with {} at {:.1} s", c.agent, c.t)),
         r.min_distance.value,
         r.progress,
@@ -143,25 +218,25 @@ fn summary_line(r: &Report, timing: &Timing) -> String {
     )
 }
 
-#[derive(Serialize)]
-struct Row {
-    scenario: String,
-    /// "yes at T s", "no", or "-" without a goal.
-    goal: String,
-    collision: Option<String>,
-    min_distance: f64,
-    progress: f64,
-    comfort_violations: usize,
-}
-
-fn goal_text(r: &Report) -> String {
-    match &r.goal {
-        None => "-".into(),
-        Some(g) => g.t.map_or("no".into(), |t| format!("yes at {t:.1} s")),
+/// Parses `K/N` (1 <= K <= N).
+fn parse_shard(s: &str) -> Result<(usize, usize), InputError> {
+    let bad = || InputError::new("--shard", "shard", format!("expected K/N with 1 <= K <= N, found `{s}`"));
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if k == 0 || k > n {
+        return Err(bad());
     }
+    Ok((k, n))
 }
 
-fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions, threads: Option<usize>) -> anyhow::Result<()> {
+fn batch(
+    dir: &Path,
+    out: &Path,
+    cfg: &Config,
+    opts: &ReplayOptions,
+    a: &ReplayArgs,
+    check: Option<&Path>,
+) -> anyhow::Result<()> {
     let mut files = super::list_files(dir, "toml")?;
     files.extend(super::list_files(dir, "xml")?);
     files.sort();
@@ -173,53 +248,42 @@ fn batch(dir: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions, threads: Op
         )
         .into());
     }
-    let stem = |i: usize| files[i].file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    let results =
-        super::parallel_with(threads, files.len(), 1, stem, |i| replay_one(&files[i], &out.join(stem(i)), cfg, opts));
+    if let Some(s) = &a.shard {
+        let (k, n) = parse_shard(s)?;
+        files = files.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, f)| f).collect();
+    }
+    let key = |f: &Path| summary::key(f);
+    let results = super::parallel_with(
+        a.threads,
+        files.len(),
+        1,
+        |i| key(&files[i]),
+        |i| replay_one(&files[i], &out.join(key(&files[i])), cfg, opts),
+    );
     let mut rows = Vec::new();
     let mut timings = Vec::new();
-    let mut failures = Vec::new();
+    let mut to_check = Vec::new();
     for (f, r) in files.iter().zip(results) {
         match r {
-            Ok((rep, timing)) => {
-                timings.push((rep.scenario.clone(), timing.compute_ms_per_cycle));
-                rows.push(Row {
-                    scenario: rep.scenario.clone(),
-                    goal: goal_text(&rep),
-                    collision: rep.collision.as_ref().map(|c| format!("{} at {:.1} s", c.agent, c.t)),
-                    min_distance: rep.min_distance.value,
-                    progress: rep.progress,
-                    comfort_violations: rep.comfort.violating_steps,
-                })
+            Ok(done) => {
+                if let Some(sol) = &done.solution {
+                    to_check.push((f.clone(), sol.clone(), done.logged.clone()));
+                }
+                timings.push(TimingRow::of(&key(f), &done.runs));
+                rows.push(Row::of(&key(f), &done.runs));
             }
-            Err(e) => failures.push(format!("{}: {e:#}", f.display())),
+            Err(e) => rows.push(Row::failed(&key(f), &format!("{e:#}"))),
         }
     }
-    let mut table = format!(
-        "{:<28} {:>14} {:>18} {:>12} {:>10} {:>8}\n",
-        "scenario", "goal", "collision", "min dist m", "progress m", "comfort"
-    );
-    for r in &rows {
-        table.push_str(&format!(
-            "{:<28} {:>14} {:>18} {:>12.2} {:>10.1} {:>8}\n",
-            r.scenario,
-            r.goal,
-            r.collision.clone().unwrap_or_else(|| "none".into()),
-            r.min_distance,
-            r.progress,
-            r.comfort_violations,
-        ));
+    if let Some(py) = check {
+        let results = summary::check(py, &to_check, out)?;
+        for ((f, _, _), c) in to_check.iter().zip(results) {
+            if let Some(row) = rows.iter_mut().find(|r| r.scenario == key(f)) {
+                row.checks = Some(c);
+            }
+        }
     }
-    let mut timing_table = format!("{:<28} {:>10} {:>10} {:>10}\n", "scenario", "p50 ms", "p95 ms", "max ms");
-    for (name, p) in &timings {
-        timing_table.push_str(&format!("{name:<28} {:>10.1} {:>10.1} {:>10.1}\n", p.p50, p.p95, p.max));
-    }
-    super::write(&out.join("timing.txt"), &timing_table)?;
-    super::write(&out.join("summary.json"), &serde_json::to_string_pretty(&rows)?)?;
-    super::write(&out.join("summary.txt"), &table)?;
-    print!("{table}");
-    if !failures.is_empty() {
-        anyhow::bail!("{} of {} scenarios failed:\n{}", failures.len(), files.len(), failures.join("\n"));
-    }
+    summary::write(out, &rows, &timings)?;
+    print!("{}", summary::table(&rows));
     Ok(())
 }

@@ -15,11 +15,17 @@ pub struct CommonRoadParams {
     pub vehicle_type: u8,
     /// Cost function named in the solution's benchmark id. Default JB1.
     pub cost_function: String,
+    /// Desired speed where the start lanelet has no speed limit and the ego starts slower [m/s].
+    /// Default 10 (our choice: an urban 36 km/h).
+    pub default_speed: f64,
+    /// Longest replay of a scenario [s]: it ends at the goal, at the end of the goal's time window or
+    /// of the recording, and at most after this (longer when a goal window opens later). Default 30.
+    pub max_duration: f64,
 }
 
 impl Default for CommonRoadParams {
     fn default() -> Self {
-        CommonRoadParams { vehicle_type: 2, cost_function: "JB1".into() }
+        CommonRoadParams { vehicle_type: 2, cost_function: "JB1".into(), default_speed: 10.0, max_duration: 30.0 }
     }
 }
 
@@ -34,6 +40,8 @@ impl CommonRoadParams {
                 format!("expected 1 (Ford Escort), 2 (BMW 320i) or 3 (VW Vanagon), found {}", self.vehicle_type),
             ));
         }
+        c.within("default_speed", self.default_speed, 0.5, 60.0, "a speed [m/s]")?;
+        c.within("max_duration", self.max_duration, 0.1, 3600.0, "a duration [s]")?;
         if !COST_FUNCTIONS.contains(&self.cost_function.as_str()) {
             return Err(c.error(
                 "cost_function",

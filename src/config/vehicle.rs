@@ -26,6 +26,13 @@ pub struct VehicleParams {
     /// Lateral-acceleration limit of the plan, `v^2 tan(steer) / L` (soft, as the steering
     /// bound) [m/s^2]. Default 4.0 (below nuPlan's comfort bound 4.89 and well inside tyre limits).
     pub max_lat_accel: f64,
+    /// Deceleration with which the desired speed falls towards a curve's cap ahead [m/s^2].
+    /// Default 1.5 (a gentle, early slow-down, as a driver brakes before a bend).
+    pub curve_decel: f64,
+    /// Friction circle of the applied inputs: `sqrt(a^2 + (v^2 tan(steer) / L)^2)` at most this
+    /// [m/s^2]; the steering rate (then the acceleration) is limited to keep it. Default 10.0
+    /// (inside CommonRoad's 11.5 for its vehicle types, whose KS check tests the same circle).
+    pub max_total_accel: f64,
 }
 
 impl Default for VehicleParams {
@@ -39,6 +46,8 @@ impl Default for VehicleParams {
             max_steer_rate: 0.6,
             comfort_lat_accel: 2.5,
             max_lat_accel: 4.0,
+            curve_decel: 1.5,
+            max_total_accel: 10.0,
         }
     }
 }
@@ -58,6 +67,8 @@ impl VehicleParams {
         c.within("max_steer", self.max_steer, 1e-3, 1.5, "a steering angle [rad]")?;
         c.within("max_steer_rate", self.max_steer_rate, 1e-3, 10.0, "a steering rate [rad/s]")?;
         c.within("comfort_lat_accel", self.comfort_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")?;
-        c.within("max_lat_accel", self.max_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")
+        c.within("max_lat_accel", self.max_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")?;
+        c.within("curve_decel", self.curve_decel, 0.01, 30.0, "a deceleration [m/s^2]")?;
+        c.within("max_total_accel", self.max_total_accel, 0.1, 50.0, "an acceleration [m/s^2]")
     }
 }

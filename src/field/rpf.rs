@@ -44,6 +44,8 @@ pub struct LaneTerm {
 pub struct RpfField {
     pub lanes: Vec<LaneTerm>,
     pub drivable: Vec<Polygon>,
+    /// Non-drivable areas inside it (cut out).
+    pub blocked: Vec<Polygon>,
     p: RpfParams,
 }
 
@@ -82,7 +84,12 @@ impl RpfField {
                 LaneTerm { lane: i, tube: Tube::new(pts, r, rv), direction }
             })
             .collect();
-        RpfField { lanes, drivable: map.drivable_polygons().cloned().collect(), p: p.clone() }
+        RpfField {
+            lanes,
+            drivable: map.drivable_polygons().cloned().collect(),
+            blocked: map.blocked.clone(),
+            p: p.clone(),
+        }
     }
 
     /// Height and spread of a segment's term (`None` for the ego's own lane).
@@ -105,7 +112,7 @@ impl RpfField {
 
     /// The off-road indicator term at `p`.
     pub fn off_road(&self, p: Vec2) -> f64 {
-        if self.drivable.iter().any(|poly| poly.contains(p)) {
+        if self.drivable.iter().any(|poly| poly.contains(p)) && !self.blocked.iter().any(|b| b.contains(p)) {
             0.0
         } else {
             self.p.lambda_off
@@ -144,25 +151,14 @@ impl RpfField {
 
     /// Adds the road field to `out` over `grid`.
     pub fn raster_add(&self, grid: &Grid, scratch: &mut Scratch, out: &mut [f64]) {
-        // Off-road: mark cells inside any drivable polygon by scanline fill, then penalise the rest.
+        // Off-road: mark cells inside any drivable polygon by scanline fill, unmark those inside a
+        // blocked area, then penalise the rest.
         let mut inside = vec![false; grid.len()];
-        let mut xs = Vec::new();
         for poly in &self.drivable {
-            for j in grid.rows_between(poly.bbox.min.y, poly.bbox.max.y) {
-                let y = grid.y0 + (j as f64 + 0.5) * grid.resolution;
-                poly.crossings(y, &mut xs);
-                xs.sort_by(f64::total_cmp);
-                // Same rule as `Polygon::contains`: inside when c0 <= x < c1 for a crossing pair.
-                for pair in xs.chunks_exact(2) {
-                    let cols = grid.cols_between(pair[0] - grid.resolution, pair[1] + grid.resolution);
-                    for i in cols {
-                        let x = grid.center(i, j).x;
-                        if pair[0] <= x && x < pair[1] {
-                            inside[j * grid.nx + i] = true;
-                        }
-                    }
-                }
-            }
+            fill(poly, grid, &mut inside, true);
+        }
+        for poly in &self.blocked {
+            fill(poly, grid, &mut inside, false);
         }
         for (o, &ins) in out.iter_mut().zip(&inside) {
             if !ins {
@@ -171,6 +167,25 @@ impl RpfField {
         }
         for term in &self.lanes {
             term.tube.raster(grid, scratch, |cell, f| out[cell] += self.lane_value(term, f));
+        }
+    }
+}
+
+/// Sets `mask` to `value` at the cells whose centres `poly` contains (the rule of
+/// [`Polygon::contains`]: inside when c0 <= x < c1 for a pair of crossings).
+fn fill(poly: &Polygon, grid: &Grid, mask: &mut [bool], value: bool) {
+    let mut xs = Vec::new();
+    for j in grid.rows_between(poly.bbox.min.y, poly.bbox.max.y) {
+        let y = grid.y0 + (j as f64 + 0.5) * grid.resolution;
+        poly.crossings(y, &mut xs);
+        xs.sort_by(f64::total_cmp);
+        for pair in xs.chunks_exact(2) {
+            for i in grid.cols_between(pair[0] - grid.resolution, pair[1] + grid.resolution) {
+                let x = grid.center(i, j).x;
+                if pair[0] <= x && x < pair[1] {
+                    mask[j * grid.nx + i] = value;
+                }
+            }
         }
     }
 }

@@ -7,9 +7,12 @@ use super::map::build_map;
 use super::raw::{points, positive, RawAgent, RawEgo, RawGoal, RawScenario};
 use crate::error::InputError;
 use crate::geometry::{heading, v2, Polygon, Polyline, Vec2};
-use crate::routing::{goal_station, route_reference, route_to_goal, straightest};
+use crate::routing::{
+    extended, goal_exit, goal_lanes, goal_station, route_reference, route_to_goal, straightest, ROUTE_BEYOND_GOAL,
+};
 use crate::scene::{
-    default_size, Agent, AgentState, Body, Ego, Goal, GoalShape, Lane, Map, Pose, Scenario, Track, VehicleState,
+    default_size, Agent, AgentState, Body, Ego, Goal, GoalShape, GoalState, Lane, Map, OtherEgo, Pose, Scenario, Track,
+    VehicleState,
 };
 use crate::source::Source;
 
@@ -29,11 +32,21 @@ pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputErr
         }
         agents.push(build_agent(a, &path, src)?);
     }
-    let ego = build_ego(&raw.ego, &map, src)?;
-    let logged_ego = match &raw.logged_ego {
-        Some(a) => Some(build_agent(a, "logged_ego", src)?),
-        None => None,
-    };
+    let ego = build_ego(&raw.ego, "ego", &map, src)?;
+    let logged_ego = raw.logged_ego.as_ref().map(|a| build_agent(a, "logged_ego", src)).transpose()?;
+    let mut others = Vec::with_capacity(raw.others.len());
+    for (i, o) in raw.others.iter().enumerate() {
+        let path = format!("others[{i}]");
+        others.push(OtherEgo {
+            ego: build_ego(&o.ego, &format!("{path}.ego"), &map, src)?,
+            planning_problem_id: o.planning_problem_id,
+            logged_ego: o
+                .logged_ego
+                .as_ref()
+                .map(|a| build_agent(a, &format!("{path}.logged_ego"), src))
+                .transpose()?,
+        });
+    }
     Ok(Scenario {
         name: raw.name,
         description: raw.description,
@@ -43,6 +56,7 @@ pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputErr
         agents,
         ego,
         logged_ego,
+        others,
         commonroad: raw.commonroad,
     })
 }
@@ -123,22 +137,21 @@ fn window(src: &Source, path: &str, w: Option<[f64; 2]>) -> Result<Option<[f64; 
     }
 }
 
-pub(crate) fn build_goal(g: &RawGoal, map: &Map, src: &Source) -> Result<Goal, InputError> {
+/// One goal state of `g` (`path` names it in errors).
+pub(crate) fn build_goal_state(g: &RawGoal, path: &str, map: &Map, src: &Source) -> Result<GoalState, InputError> {
     let mut shapes = Vec::new();
     match (g.x, g.y, g.radius) {
         (Some(x), Some(y), Some(r)) => {
-            shapes.push(GoalShape::Circle { center: v2(x, y), radius: positive(src, "ego.goal.radius", r)? })
+            shapes.push(GoalShape::Circle { center: v2(x, y), radius: positive(src, &format!("{path}.radius"), r)? })
         }
         (None, None, None) => {}
-        _ => return Err(src.error("ego.goal", "expected x, y and radius together for a circular goal")),
+        _ => return Err(src.error(path, "expected x, y and radius together for a circular goal")),
     }
     for (k, pts) in g.polygons.iter().enumerate() {
         let poly = Polygon::new(points(pts));
         if pts.len() < 3 || poly.area() < 1e-9 {
-            return Err(src.error(
-                &format!("ego.goal.polygons[{k}]"),
-                "expected a polygon of at least 3 points enclosing an area",
-            ));
+            return Err(src
+                .error(&format!("{path}.polygons[{k}]"), "expected a polygon of at least 3 points enclosing an area"));
         }
         shapes.push(GoalShape::Polygon(poly));
     }
@@ -146,88 +159,116 @@ pub(crate) fn build_goal(g: &RawGoal, map: &Map, src: &Source) -> Result<Goal, I
     for (k, id) in g.lanes.iter().enumerate() {
         let i = map
             .lane_index(id)
-            .ok_or_else(|| src.error(&format!("ego.goal.lanes[{k}]"), format!("unknown lane id `{id}`")))?;
+            .ok_or_else(|| src.error(&format!("{path}.lanes[{k}]"), format!("unknown lane id `{id}`")))?;
         lanes.push(i);
         shapes.push(GoalShape::Polygon(map.lanes[i].polygon.clone()));
     }
     if shapes.is_empty() && g.time.is_none() && g.speed.is_none() && g.yaw.is_none() {
-        return Err(
-            src.error("ego.goal", "expected a place (x/y/radius, polygons or lanes) or a time, speed or yaw window")
-        );
+        return Err(src.error(path, "expected a place (x/y/radius, polygons or lanes) or a time, speed or yaw window"));
     }
-    Ok(Goal {
+    Ok(GoalState {
         shapes,
         lanes,
-        time: window(src, "ego.goal.time", g.time)?,
-        speed: window(src, "ego.goal.speed", g.speed)?,
-        yaw: window(src, "ego.goal.yaw", g.yaw)?,
+        time: window(src, &format!("{path}.time"), g.time)?,
+        speed: window(src, &format!("{path}.speed"), g.speed)?,
+        yaw: window(src, &format!("{path}.yaw"), g.yaw)?,
     })
 }
 
-fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
-    for (name, v) in [("ego.length", e.length), ("ego.width", e.width), ("ego.wheelbase", e.wheelbase)] {
-        positive(src, name, v)?;
+/// The goal of an ego document: `goal`, or the alternatives in `goals`.
+pub(crate) fn build_goal(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Option<Goal>, InputError> {
+    match (&e.goal, e.goals.as_slice()) {
+        (Some(_), [_, ..]) => Err(src.error(&format!("{path}.goals"), "expected either goal or goals, not both")),
+        (Some(g), []) => Ok(Some(Goal { states: vec![build_goal_state(g, &format!("{path}.goal"), map, src)?] })),
+        (None, []) => Ok(None),
+        (None, gs) => Ok(Some(Goal {
+            states: gs
+                .iter()
+                .enumerate()
+                .map(|(k, g)| build_goal_state(g, &format!("{path}.goals[{k}]"), map, src))
+                .collect::<Result<_, _>>()?,
+        })),
+    }
+}
+
+/// The goal state a route leads to: the first whose goal lanes the route reaches (else the first).
+pub(crate) fn goal_target(map: &Map, route: &[usize], goal: &Goal) -> usize {
+    goal.states.iter().position(|g| goal_lanes(map, g).iter().any(|l| route.contains(l))).unwrap_or(0)
+}
+
+fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, InputError> {
+    let f = |name: &str| format!("{path}.{name}");
+    for (name, v) in [("length", e.length), ("width", e.width), ("wheelbase", e.wheelbase)] {
+        positive(src, &f(name), v)?;
     }
     if e.wheelbase > e.length {
-        return Err(src.error("ego.wheelbase", "expected a wheelbase no longer than the vehicle"));
+        return Err(src.error(&f("wheelbase"), "expected a wheelbase no longer than the vehicle"));
     }
     if e.v < 0.0 {
-        return Err(src.error("ego.v", format!("expected a speed >= 0, found {}", e.v)));
+        return Err(src.error(&f("v"), format!("expected a speed >= 0, found {}", e.v)));
     }
-    positive(src, "ego.desired_speed", e.desired_speed)?;
+    positive(src, &f("desired_speed"), e.desired_speed)?;
+    let start_time = e.start.unwrap_or(0.0);
+    if start_time < 0.0 {
+        return Err(src.error(&f("start"), format!("expected a start time >= 0, found {start_time}")));
+    }
     let rear_offset = match e.rear_axle_offset {
         Some(b) if !(0.0..=e.length / 2.0).contains(&b) => {
             return Err(src.error(
-                "ego.rear_axle_offset",
+                &f("rear_axle_offset"),
                 format!("expected a distance from the centre to the rear axle in [0, length/2], found {b}"),
             ))
         }
         Some(b) => b,
         None => e.wheelbase / 2.0,
     };
-    let max_steer = e.max_steer.map(|v| positive(src, "ego.max_steer", v)).transpose()?;
-    let max_steer_rate = e.max_steer_rate.map(|v| positive(src, "ego.max_steer_rate", v)).transpose()?;
+    let max_steer = e.max_steer.map(|v| positive(src, &f("max_steer"), v)).transpose()?;
+    let max_steer_rate = e.max_steer_rate.map(|v| positive(src, &f("max_steer_rate"), v)).transpose()?;
     let body = Body { length: e.length, width: e.width, wheelbase: e.wheelbase, rear_offset };
     // The file gives the footprint centre; the scene keeps the rear axle, the model's reference point.
     let pos = v2(e.x, e.y);
     let start = VehicleState { pose: Pose::of_centre(pos, e.yaw, &body), v: e.v, steer: e.steer };
-    let goal = e.goal.as_ref().map(|g| build_goal(g, map, src)).transpose()?;
-    let ego = |route: Vec<usize>, reference: Polyline, goal: Option<Goal>, goal_station: Option<f64>| Ego {
+    let goal = build_goal(e, path, map, src)?;
+    let ego = |route: Vec<usize>, reference: Polyline, goal_target: usize, goal_station: Option<f64>| Ego {
         start,
+        start_time,
         body,
         max_steer,
         max_steer_rate,
         desired_speed: e.desired_speed,
         route,
-        reference,
-        goal,
+        goal: goal.clone(),
+        goal_target,
         goal_station,
+        goal_exit: goal.as_ref().and_then(|g| g.states.get(goal_target)).and_then(|g| goal_exit(&reference, g)),
+        reference,
     };
     if map.lanes.is_empty() {
         if e.route.as_ref().is_some_and(|r| !r.is_empty()) {
-            return Err(src.error("ego.route", "a route needs map lanes"));
+            return Err(src.error(&f("route"), "a route needs map lanes"));
         }
-        let end = goal.as_ref().map(|g| g.center()).unwrap_or(pos + heading(e.yaw) * 500.0);
+        let target = goal.as_ref().and_then(|g| g.states.iter().find(|s| !s.shapes.is_empty()));
+        let end = target.map(|g| g.center()).unwrap_or(pos + heading(e.yaw) * 500.0);
         let reference =
-            Polyline::new([pos, end]).ok_or_else(|| src.error("ego.goal", "the goal is at the ego's position"))?;
-        return Ok(ego(vec![], reference, goal, None));
+            Polyline::new([pos, end]).ok_or_else(|| src.error(&f("goal"), "the goal is at the ego's position"))?;
+        return Ok(ego(vec![], reference, 0, None));
     }
     let route = if let Some(ids) = &e.route {
         if ids.is_empty() {
-            return Err(src.error("ego.route", "expected at least one lane id"));
+            return Err(src.error(&f("route"), "expected at least one lane id"));
         }
         let mut route = Vec::new();
         for (k, id) in ids.iter().enumerate() {
             let i = map
                 .lane_index(id)
-                .ok_or_else(|| src.error(&format!("ego.route[{k}]"), format!("unknown lane id `{id}`")))?;
+                .ok_or_else(|| src.error(&format!("{path}.route[{k}]"), format!("unknown lane id `{id}`")))?;
             if let Some(&prev) = route.last() {
                 let l: &Lane = &map.lanes[prev];
                 let linked = l.successors.contains(&i)
                     || [l.left, l.right].iter().flatten().any(|n| n.lane == i && n.same_direction);
                 if !linked {
                     return Err(src.error(
-                        &format!("ego.route[{k}]"),
+                        &format!("{path}.route[{k}]"),
                         format!("lane `{id}` is neither a successor nor a same-direction neighbour of `{}`", l.id),
                     ));
                 }
@@ -238,15 +279,19 @@ fn build_ego(e: &RawEgo, map: &Map, src: &Source) -> Result<Ego, InputError> {
     } else {
         let start = map
             .match_lane(pos, e.yaw)
-            .ok_or_else(|| src.error("ego", "the ego is on no lane aligned with its heading; give ego.route"))?;
+            .ok_or_else(|| src.error(path, "the ego is on no lane aligned with its heading; give ego.route"))?;
         match &goal {
-            Some(g) => route_to_goal(map, start, g).ok_or_else(|| {
-                src.error("ego.goal", "the goal is not reachable from the ego's lane along the lane graph")
-            })?,
-            None => straightest(map, start, 300.0),
+            Some(g) if g.states.iter().any(|s| !s.shapes.is_empty()) => {
+                let route = route_to_goal(map, start, g).ok_or_else(|| {
+                    src.error(&f("goal"), "the goal is not reachable from the ego's lane along the lane graph")
+                })?;
+                extended(map, route, ROUTE_BEYOND_GOAL)
+            }
+            _ => straightest(map, start, 300.0),
         }
     };
     let reference = route_reference(map, &route, pos);
-    let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, g));
-    Ok(ego(route, reference, goal, station))
+    let target = goal.as_ref().map_or(0, |g| goal_target(map, &route, g));
+    let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, &g.states[target]));
+    Ok(ego(route, reference, target, station))
 }

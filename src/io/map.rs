@@ -213,5 +213,6 @@ pub(crate) fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
         lanes,
         drivable_extra: polygons(&raw.drivable, "drivable")?,
         crosswalks: polygons(&raw.crosswalks, "crosswalks")?,
+        blocked: polygons(&raw.blocked, "blocked")?,
     })
 }

@@ -25,8 +25,20 @@ pub(crate) struct RawScenario {
     pub ego: RawEgo,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub logged_ego: Option<RawAgent>,
+    /// Further egos (a CommonRoad file's other planning problems).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub others: Vec<RawOtherEgo>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub commonroad: Option<CommonRoadInfo>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOtherEgo {
+    pub planning_problem_id: i64,
+    pub ego: RawEgo,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub logged_ego: Option<RawAgent>,
 }
 
 fn default_dt() -> f64 {
@@ -42,6 +54,9 @@ pub(crate) struct RawMap {
     pub drivable: Vec<RawPolygon>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub crosswalks: Vec<RawPolygon>,
+    /// Non-drivable areas inside the road (cut out of the drivable area).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub blocked: Vec<RawPolygon>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, Default)]
@@ -141,6 +156,12 @@ pub(crate) struct RawEgo {
     pub route: Option<Vec<String>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<RawGoal>,
+    /// Alternative goal states (any one reached reaches the goal); instead of `goal`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub goals: Vec<RawGoal>,
+    /// When the ego's task starts [s] (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
 }
 
 /// A goal: a circle (`x`, `y`, `radius`), polygons, or lanes (any one of them suffices), with

@@ -43,7 +43,13 @@ impl Planner {
                 p.footprint_samples_long,
                 p.footprint_samples_lat,
             ),
-            profile: RouteProfile::new(map, &ego.reference, cfg.vehicle.comfort_lat_accel),
+            profile: RouteProfile::new(
+                map,
+                &ego.reference,
+                ego.route.last().is_some_and(|&i| map.lanes[i].successors.is_empty()),
+                cfg.vehicle.comfort_lat_accel,
+                cfg.vehicle.curve_decel,
+            ),
             backend: Box::new(Clarabel::new(p.qp_max_iterations)),
         }
     }

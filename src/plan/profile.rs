@@ -41,7 +41,15 @@ pub struct RoutePoint {
 
 impl RouteProfile {
     /// Profiles `reference` on `map` (without a map the extents are unbounded).
-    pub fn new(map: &Map, reference: &Polyline, comfort_lat_accel: f64) -> RouteProfile {
+    /// The speed cap falls towards a curve ahead, and to a stop where the road ends with the
+    /// reference (`road_ends`), with deceleration `curve_decel`.
+    pub fn new(
+        map: &Map,
+        reference: &Polyline,
+        road_ends: bool,
+        comfort_lat_accel: f64,
+        curve_decel: f64,
+    ) -> RouteProfile {
         let n = (reference.length() / STEP).ceil() as usize + 1;
         let (mut left, mut right, mut speed_cap) =
             (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
@@ -61,6 +69,17 @@ impl RouteProfile {
             let turn = wrap_angle(reference.heading_at(b) - reference.heading_at(a)).abs();
             let kappa = if b > a { turn / (b - a) } else { 0.0 };
             speed_cap.push(if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY });
+        }
+        // Where the road ends with the route (its last lane has no successor): stop there.
+        if road_ends {
+            if let Some(last) = speed_cap.last_mut() {
+                *last = 0.0;
+            }
+        }
+        // Backwards: a cap that can still be reached from here with the comfortable deceleration.
+        for k in (0..speed_cap.len().saturating_sub(1)).rev() {
+            let reachable = (speed_cap[k + 1] * speed_cap[k + 1] + 2.0 * curve_decel * STEP).sqrt();
+            speed_cap[k] = speed_cap[k].min(reachable);
         }
         RouteProfile { reference: reference.clone(), left, right, speed_cap }
     }
@@ -90,20 +109,14 @@ impl RouteProfile {
         (Self::at(&self.left, s), Self::at(&self.right, s))
     }
 
-    /// Speed cap at station `s`: the smallest over the next 10 m, so the planner slows before a curve.
+    /// Speed cap at station `s` (already lowered before a curve, see [`RouteProfile::new`]).
     pub fn speed_cap(&self, s: f64) -> f64 {
         self.speed_cap_slope(s).0
     }
 
     /// The speed cap at `s` and its slope.
     pub fn speed_cap_slope(&self, s: f64) -> (f64, f64) {
-        (0..=10).map(|d| Self::at(&self.speed_cap, s + d as f64)).fold((f64::INFINITY, 0.0), |m, x| {
-            if x.0 < m.0 {
-                x
-            } else {
-                m
-            }
-        })
+        Self::at(&self.speed_cap, s)
     }
 
     /// Projects `p` onto the reference.

@@ -9,7 +9,7 @@ use crate::config::Config;
 use crate::field::Field;
 use crate::geometry::Vec2;
 use crate::predict::{predict_all, FilePredictions, Prediction};
-use crate::scene::{Agent, Scenario, VehicleState};
+use crate::scene::{Agent, Ego, Map, Scenario, VehicleState};
 
 /// The perceived world at one instant.
 #[derive(Debug, Clone)]
@@ -25,7 +25,7 @@ pub struct Perception {
 
 impl Perception {
     /// Predicts `agents` (the scenario's own, or a simulated version of them) from what is known
-    /// at `t` and builds the field and the keep-out circles.
+    /// at `t` and builds the field (the road seen from the scenario's ego) and the keep-out circles.
     pub fn observe(
         scenario: &Scenario,
         agents: &[Agent],
@@ -33,8 +33,21 @@ impl Perception {
         cfg: &Config,
         file: Option<&FilePredictions>,
     ) -> Perception {
-        let predictions = predict_all(&scenario.map, agents, t, &cfg.prediction, file);
-        let field = Field::of_scenario(scenario, agents, &predictions, cfg);
+        Perception::observe_for(&scenario.map, &scenario.ego, agents, t, cfg, file)
+    }
+
+    /// As [`Perception::observe`], for `ego` on `map`.
+    pub fn observe_for(
+        map: &Map,
+        ego: &Ego,
+        agents: &[Agent],
+        t: f64,
+        cfg: &Config,
+        file: Option<&FilePredictions>,
+    ) -> Perception {
+        let predictions = predict_all(map, agents, t, &cfg.prediction, file);
+        let route = crate::field::EgoRoute { route: &ego.route, reference: &ego.reference };
+        let field = Field::build(map, agents, &predictions, Some(route), cfg);
         field.prepare_point_queries();
         let p = &cfg.plan;
         let obstacles = Obstacles::from_predictions(agents, &predictions, p.steps, p.dt, p.collision_min_probability);

@@ -229,7 +229,7 @@ pub fn draw_agents(
 pub fn draw_goal(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
     let Some(goal) = &ego.goal else { return Ok(()) };
     let gold = RGBColor(255, 200, 40);
-    for shape in &goal.shapes {
+    for shape in goal.states.iter().flat_map(|g| &g.shapes) {
         let pts: Vec<Vec2> = match shape {
             GoalShape::Circle { center, radius } => (0..32)
                 .map(|k| {
@@ -241,8 +241,7 @@ pub fn draw_goal(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> 
         };
         chart.draw_series(std::iter::once(PathElement::new(closed(&pts), gold.stroke_width(2)))).map_err(pe)?;
     }
-    if !goal.shapes.is_empty() {
-        let c = goal.center();
+    if let Some(c) = ego.target().filter(|g| !g.shapes.is_empty()).map(|g| g.center()) {
         chart
             .draw_series(std::iter::once(Text::new(
                 "goal".to_string(),

@@ -67,8 +67,10 @@ pub struct Body {
 /// The ego vehicle with its task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ego {
-    /// The state at time 0.
+    /// The state at `start_time`.
     pub start: VehicleState,
+    /// When its task starts [s] (0 but for egos of multi-problem scenarios that start later).
+    pub start_time: f64,
     pub body: Body,
     /// The vehicle's own steering-angle and steering-rate limits [rad, rad/s]; the planner uses
     /// the smaller of these and the config's.
@@ -81,12 +83,22 @@ pub struct Ego {
     /// Reference path along the route (or straight ahead without a map).
     pub reference: Polyline,
     pub goal: Option<Goal>,
-    /// Where along `reference` the goal is [m] (see [`crate::routing::goal_station`]).
+    /// The goal state the route leads to (index into the goal's states).
+    pub goal_target: usize,
+    /// Where along `reference` that goal state is [m] (see [`crate::routing::goal_station`]).
     pub goal_station: Option<f64>,
+    /// Where along `reference` the ego leaves that goal state's region [m] (see
+    /// [`crate::routing::goal_exit`]).
+    pub goal_exit: Option<f64>,
 }
 
 impl Ego {
-    /// The footprint centre at time 0.
+    /// The goal state the route leads to.
+    pub fn target(&self) -> Option<&super::GoalState> {
+        self.goal.as_ref().and_then(|g| g.states.get(self.goal_target))
+    }
+
+    /// The footprint centre at the start.
     pub fn start_centre(&self) -> Vec2 {
         self.start.pose.centre(&self.body)
     }

@@ -28,10 +28,10 @@ impl GoalShape {
     }
 }
 
-/// A goal region, as in CommonRoad: the footprint centre inside one of the shapes (or on one of
+/// One goal state, as in CommonRoad: the footprint centre inside one of the shapes (or on one of
 /// the lanes), and, where given, time, speed and heading within their closed intervals.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Goal {
+pub struct GoalState {
     pub shapes: Vec<GoalShape>,
     /// Goal lanes (indices into `Map::lanes`); their polygons are among `shapes`.
     pub lanes: Vec<usize>,
@@ -43,7 +43,7 @@ pub struct Goal {
     pub yaw: Option<[f64; 2]>,
 }
 
-impl Goal {
+impl GoalState {
     /// A representative goal point: the mean of the shapes' centres.
     pub fn center(&self) -> Vec2 {
         self.shapes.iter().fold(Vec2::zeros(), |a, s| a + s.center()) / self.shapes.len().max(1) as f64
@@ -63,5 +63,23 @@ impl Goal {
             y <= b + 1e-9 || (b - a) >= std::f64::consts::TAU
         });
         self.contains(p) && within(self.time, t, 1e-6) && within(self.speed, v, 1e-9) && yaw_ok
+    }
+}
+
+/// A goal region: one or several goal states; reaching any one of them reaches the goal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Goal {
+    pub states: Vec<GoalState>,
+}
+
+impl Goal {
+    /// Whether a state at time `t` satisfies one of the goal states.
+    pub fn reached(&self, t: f64, p: Vec2, yaw: f64, v: f64) -> bool {
+        self.states.iter().any(|g| g.reached(t, p, yaw, v))
+    }
+
+    /// The latest end of the goal states' time windows [s] (None if one has no window).
+    pub fn time_end(&self) -> Option<f64> {
+        self.states.iter().map(|g| g.time.map(|w| w[1])).try_fold(f64::NEG_INFINITY, |m, e| e.map(|e| m.max(e)))
     }
 }

@@ -29,6 +29,9 @@ pub struct Map {
     pub lanes: Vec<Lane>,
     /// Extra drivable polygons beyond the lanes (the drivable area is the union of both).
     pub drivable_extra: Vec<Polygon>,
+    /// Areas inside the road that are not drivable (buildings, medians, road boundaries the
+    /// scenario marks as obstacles); they are cut out of the drivable area.
+    pub blocked: Vec<Polygon>,
     pub crosswalks: Vec<Polygon>,
 }
 
@@ -43,7 +46,7 @@ impl Map {
     }
 
     pub fn is_drivable(&self, p: Vec2) -> bool {
-        self.drivable_polygons().any(|poly| poly.contains(p))
+        self.drivable_polygons().any(|poly| poly.contains(p)) && !self.blocked.iter().any(|b| b.contains(p))
     }
 
     pub fn is_empty(&self) -> bool {

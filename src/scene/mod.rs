@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 pub use agent::{default_size, Agent, AgentClass, AgentState, Track};
 pub use ego::{Body, Ego, Pose, VehicleState};
-pub use goal::{Goal, GoalShape};
+pub use goal::{Goal, GoalShape, GoalState};
 pub use map::{Lane, Map, Neighbour};
 
 /// A complete, validated scenario.
@@ -28,6 +28,9 @@ pub struct Scenario {
     /// The recorded vehicle the task was cut from, when the scenario keeps it (not traffic; the
     /// progress reference).
     pub logged_ego: Option<Agent>,
+    /// Further egos, each with its own task (CommonRoad files with several planning problems):
+    /// they drive at the same time, and each is traffic for the others.
+    pub others: Vec<OtherEgo>,
     /// Where the scenario came from, when it came from CommonRoad (for solution export).
     pub commonroad: Option<CommonRoadInfo>,
 }
@@ -43,4 +46,24 @@ pub struct CommonRoadInfo {
     pub planning_problem_id: i64,
     /// The time step that scenario time 0 corresponds to.
     pub initial_time_step: i64,
+}
+
+/// A further ego of a scenario with several planning problems.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OtherEgo {
+    pub ego: Ego,
+    /// Its planning problem's id (for the solution file).
+    pub planning_problem_id: i64,
+    /// The recorded vehicle its task was cut from, if the scenario keeps it.
+    pub logged_ego: Option<Agent>,
+}
+
+impl Scenario {
+    /// Every ego with its planning problem id (the main one first) and its logged vehicle.
+    pub fn egos(&self) -> Vec<(&Ego, Option<i64>, Option<&Agent>)> {
+        let main = (&self.ego, self.commonroad.as_ref().map(|c| c.planning_problem_id), self.logged_ego.as_ref());
+        std::iter::once(main)
+            .chain(self.others.iter().map(|o| (&o.ego, Some(o.planning_problem_id), o.logged_ego.as_ref())))
+            .collect()
+    }
 }

@@ -17,7 +17,7 @@ use crate::config::{Config, VehicleParams};
 use crate::error::InputError;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
 use crate::plan::{Perception, Plan, Planner, Snapshot};
-use crate::scene::{AgentState, Scenario};
+use crate::scene::{Agent, AgentClass, AgentState, Ego, Scenario, Track};
 
 /// How to replay.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -42,9 +42,13 @@ struct Current {
 }
 
 /// A closed-loop run of one ego: owns the ego state, the previous input, the plan in force and
-/// the traffic.
+/// the traffic. Other egos of the scenario (its further planning problems) can be handed in as
+/// companions before each step: they are traffic like any agent.
 pub struct ClosedLoop<'a> {
     scenario: &'a Scenario,
+    ego: &'a Ego,
+    /// The other egos as agents, with their driven tracks so far.
+    companions: Vec<Agent>,
     cfg: &'a Config,
     opts: ReplayOptions,
     planner: Planner,
@@ -62,8 +66,19 @@ pub struct ClosedLoop<'a> {
 }
 
 impl<'a> ClosedLoop<'a> {
-    /// A run of `scenario` from its start (`source` names the scenario in errors).
+    /// A run of `scenario`'s ego from its start (`source` names the scenario in errors).
     pub fn new(scenario: &'a Scenario, cfg: &'a Config, opts: ReplayOptions, source: &str) -> Result<Self, InputError> {
+        ClosedLoop::for_ego(scenario, &scenario.ego, cfg, opts, source)
+    }
+
+    /// A run of `ego` (the scenario's or one of its other egos) from its start time.
+    pub fn for_ego(
+        scenario: &'a Scenario,
+        ego: &'a Ego,
+        cfg: &'a Config,
+        opts: ReplayOptions,
+        source: &str,
+    ) -> Result<Self, InputError> {
         let dt = scenario.dt;
         let period = match (opts.replan_every, opts.replan_period) {
             (Some(0), _) => return Err(InputError::new(source, "--replan-every", "expected at least 1 step")),
@@ -78,29 +93,32 @@ impl<'a> ClosedLoop<'a> {
             (None, Some(p)) => p,
             (None, None) => cfg.plan.dt,
         };
-        let planner = Planner::new(&scenario.ego, &scenario.map, cfg);
+        let planner = Planner::new(ego, &scenario.map, cfg);
         let trace = Trace {
             dt,
-            body: scenario.ego.body,
+            body: ego.body,
             footprint: planner.footprint().clone(),
             steps: Vec::new(),
             agents: Vec::new(),
             plans: Vec::new(),
             perceptions: Vec::new(),
+            companions: Vec::new(),
             goal_reached: None,
         };
         Ok(ClosedLoop {
             scenario,
+            ego,
+            companions: Vec::new(),
             cfg,
             opts,
             model: *planner.model(),
             vehicle: planner.vehicle().clone(),
             planner,
-            x: to_state(&scenario.ego.start),
+            x: to_state(&ego.start),
             u_prev: Input::zeros(),
             current: None,
             traffic: opts.reactive.then(|| Traffic::new(&scenario.map, &scenario.agents)),
-            step: 0,
+            step: (ego.start_time / dt).round() as usize,
             n_steps: (scenario.duration / dt).round() as usize,
             period,
             trace,
@@ -119,6 +137,40 @@ impl<'a> ClosedLoop<'a> {
         self.done
     }
 
+    /// The scenario step the next [`ClosedLoop::step`] simulates.
+    pub fn next_step(&self) -> usize {
+        self.step
+    }
+
+    /// The other egos, as agents whose tracks hold their driven states so far.
+    pub fn set_companions(&mut self, companions: Vec<Agent>) {
+        self.companions = companions;
+    }
+
+    /// This ego as an agent for the others: its driven states so far and its current one
+    /// (footprint centre); no states before it starts.
+    pub fn as_agent(&self, id: &str) -> Agent {
+        let body = &self.ego.body;
+        let of = |t: f64, s: &crate::scene::VehicleState, acc: f64| {
+            let h = s.pose.heading();
+            AgentState { t, pos: s.pose.centre(body), yaw: s.pose.yaw, v: s.v, vel: h * s.v, acc }
+        };
+        let mut states: Vec<AgentState> = self.trace.steps.iter().map(|l| of(l.t, &l.state, l.accel)).collect();
+        if !self.done {
+            let t = self.step as f64 * self.scenario.dt;
+            if t + 1e-9 >= self.ego.start_time && states.last().is_none_or(|l| l.t < t - 1e-9) {
+                states.push(of(t, &vehicle_state(&self.x), self.u_prev[0]));
+            }
+        }
+        Agent {
+            id: id.to_string(),
+            class: AgentClass::Car,
+            length: body.length,
+            width: body.width,
+            track: Track { states },
+        }
+    }
+
     /// Simulates one scenario step (replanning when due); does nothing once done.
     pub fn step(&mut self) {
         if self.done {
@@ -132,8 +184,8 @@ impl<'a> ClosedLoop<'a> {
             None => scenario.agents.iter().map(|a| a.track.state_at(t)).collect(),
         };
         let state = vehicle_state(&self.x);
-        let c = state.pose.centre(&scenario.ego.body);
-        let at_goal = scenario.ego.goal.as_ref().is_some_and(|g| g.reached(t, c, self.x[YAW], self.x[V]));
+        let c = state.pose.centre(&self.ego.body);
+        let at_goal = self.ego.goal.as_ref().is_some_and(|g| g.reached(t, c, self.x[YAW], self.x[V]));
         if at_goal && self.trace.goal_reached.is_none() {
             self.trace.goal_reached = Some(t);
         }
@@ -156,16 +208,13 @@ impl<'a> ClosedLoop<'a> {
         };
         let due = self.current.as_ref().is_none_or(|cur| t - cur.t >= self.period - 1e-9);
         if !last && due {
-            let simulated;
-            let agents = match &self.traffic {
-                Some(tr) => {
-                    simulated = tr.as_agents(&scenario.agents);
-                    &simulated
-                }
-                None => &scenario.agents,
+            let mut agents = match &self.traffic {
+                Some(tr) => tr.as_agents(&scenario.agents),
+                None => scenario.agents.clone(),
             };
+            agents.extend(self.companions.iter().filter(|a| !a.track.states.is_empty()).cloned());
             let clock = Instant::now();
-            let perception = Arc::new(Perception::observe(scenario, agents, t, self.cfg, None));
+            let perception = Arc::new(Perception::observe_for(&scenario.map, self.ego, &agents, t, self.cfg, None));
             let snap = Snapshot { t, state, u_prev: self.u_prev, perception: &perception };
             let warm = self.current.as_ref().map(|cur| shifted(&cur.plan, t - cur.t, p.dt));
             let plan = self.planner.plan(&snap, warm.as_deref());
@@ -203,8 +252,10 @@ impl<'a> ClosedLoop<'a> {
             None => self.trace.plans.push(Vec::new()),
         }
         let eb = ego_box(&self.trace.body, &state.pose);
+        let companions: Vec<Option<AgentState>> = self.companions.iter().map(|a| a.track.state_at(t)).collect();
         log.min_distance = agent_boxes(&scenario.agents, &states)
             .iter()
+            .chain(agent_boxes(&self.companions, &companions).iter())
             .map(|(_, b)| contact::distance(&eb, b))
             .fold(f64::INFINITY, f64::min);
         if !last {
@@ -212,7 +263,7 @@ impl<'a> ClosedLoop<'a> {
                 Some(cur) => held_input(&cur.plan, t - cur.t, dt, p.dt),
                 None => Input::zeros(),
             };
-            let u = applicable(&u, &self.x, &self.vehicle, dt);
+            let u = applicable(&u, &self.x, &self.vehicle, self.model.wheelbase, dt);
             (log.accel, log.steer_rate) = (u[0], u[1]);
             if let Some(tr) = &mut self.traffic {
                 let mut others: Vec<Option<Mover>> = states
@@ -220,7 +271,7 @@ impl<'a> ClosedLoop<'a> {
                     .zip(&scenario.agents)
                     .map(|(s, a)| s.map(|s| (s.pos, s.v, s.yaw, a.length)))
                     .collect();
-                others.push(Some((c, self.x[V], self.x[YAW], scenario.ego.body.length)));
+                others.push(Some((c, self.x[V], self.x[YAW], self.ego.body.length)));
                 tr.advance(&scenario.agents, &others, dt);
             }
             self.x = integrate(&self.model, &self.x, &u, dt);
@@ -238,16 +289,34 @@ impl<'a> ClosedLoop<'a> {
         while !self.done {
             self.step();
         }
-        (metrics::report(self.scenario, &self.trace), self.trace)
+        self.finish()
+    }
+
+    /// The report and trace of a run that has ended.
+    pub fn finish(mut self) -> (metrics::Report, Trace) {
+        self.trace.companions = std::mem::take(&mut self.companions);
+        (metrics::report(self.scenario, self.ego, &self.trace), self.trace)
     }
 }
 
 /// The input the vehicle can apply over a step of `dt`: acceleration and steering rate within
-/// their limits, no reversing (the speed stops at 0 within the step) and the steering angle kept
-/// within its bound. The driven trajectory is then exactly the model's.
-pub fn applicable(u: &Input, x: &State, v: &VehicleParams, dt: f64) -> Input {
-    let accel = u[0].clamp(v.min_accel, v.max_accel).max(-x[V] / dt);
-    let rate = u[1].clamp((-v.max_steer - x[STEER]) / dt, (v.max_steer - x[STEER]) / dt);
+/// their limits, no reversing (the speed stops at 0 within the step), the steering angle kept
+/// within its bound, and the friction circle `a^2 + (v^2 tan(steer) / L)^2 <= max_total_accel^2`
+/// kept at the start of the step (the acceleration yields to the cornering) and, as far as the
+/// steering rate allows, at the end (the steering opens). The driven trajectory is then exactly
+/// the model's, and within the limits CommonRoad's KS check tests.
+pub fn applicable(u: &Input, x: &State, v: &VehicleParams, wheelbase: f64, dt: f64) -> Input {
+    let lateral = |speed: f64, steer: f64| speed * speed * steer.tan().abs() / wheelbase;
+    let mut accel = u[0].clamp(v.min_accel, v.max_accel).max(-x[V] / dt);
+    let room = (v.max_total_accel.powi(2) - lateral(x[V], x[STEER]).powi(2)).max(0.0).sqrt();
+    if accel.abs() > room {
+        accel = accel.signum() * room;
+    }
+    let mut rate = u[1].clamp((-v.max_steer - x[STEER]) / dt, (v.max_steer - x[STEER]) / dt);
+    let v1 = (x[V] + accel * dt).max(0.0);
+    // Steering within which the end of the step keeps 90 % of the circle for the next acceleration.
+    let bound = if v1 > 1e-6 { (0.9 * v.max_total_accel * wheelbase / (v1 * v1)).atan() } else { f64::INFINITY };
+    rate = rate.clamp((-bound - x[STEER]) / dt, (bound - x[STEER]) / dt);
     let rate = rate.clamp(-v.max_steer_rate, v.max_steer_rate);
     Input::new(accel, rate)
 }

@@ -7,7 +7,7 @@ use super::contact::{self, Box2};
 use super::Trace;
 use crate::geometry::{heading, Vec2};
 use crate::plan::PlanStatus;
-use crate::scene::{Agent, AgentState, Body, Pose, Scenario};
+use crate::scene::{Agent, AgentState, Body, Ego, Pose, Scenario};
 
 /// nuPlan comfort thresholds.
 pub const LON_ACCEL: (f64, f64) = (-4.05, 2.40);
@@ -142,7 +142,8 @@ pub fn timing(trace: &Trace, total_ms: f64) -> Timing {
     }
 }
 
-pub fn report(scenario: &Scenario, trace: &Trace) -> Report {
+/// The report of `ego`'s run (the scenario's ego or one of its others).
+pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
     let dt = trace.dt;
     let body = &trace.body;
     let wheelbase = body.wheelbase;
@@ -156,15 +157,24 @@ pub fn report(scenario: &Scenario, trace: &Trace) -> Report {
     for (k, s) in trace.steps.iter().enumerate() {
         let (pose, v, steer) = (s.state.pose, s.state.v, s.state.steer);
         let eb = ego_box(body, &pose);
-        for (i, b) in agent_boxes(&scenario.agents, &trace.agents[k]) {
+        let companions: Vec<Option<AgentState>> = trace.companions.iter().map(|a| a.track.state_at(s.t)).collect();
+        let everyone = agent_boxes(&scenario.agents, &trace.agents[k])
+            .into_iter()
+            .map(|(i, b)| (&scenario.agents[i], trace.agents[k][i], b))
+            .chain(
+                agent_boxes(&trace.companions, &companions)
+                    .into_iter()
+                    .map(|(i, b)| (&trace.companions[i], companions[i], b)),
+            );
+        for (agent, state, b) in everyone {
             let d = contact::distance(&eb, &b);
             if d < min_distance.value {
-                min_distance = MinDistance { value: d, agent: Some(scenario.agents[i].id.clone()), t: s.t };
+                min_distance = MinDistance { value: d, agent: Some(agent.id.clone()), t: s.t };
             }
             if collision.is_none() && contact::overlaps(&eb, &b) {
-                collision = Some(Collision { t: s.t, agent: scenario.agents[i].id.clone() });
+                collision = Some(Collision { t: s.t, agent: agent.id.clone() });
             }
-            let vel = trace.agents[k][i].map_or(Vec2::zeros(), |a| a.vel);
+            let vel = state.map_or(Vec2::zeros(), |a| a.vel);
             if let Some(ttc) = contact::time_to_collision(&eb, heading(pose.yaw) * v, &b, vel, 5.0, 0.1) {
                 min_ttc = Some(min_ttc.map_or(ttc, |m: f64| m.min(ttc)));
             }
@@ -189,7 +199,7 @@ pub fn report(scenario: &Scenario, trace: &Trace) -> Report {
         }
     }
     let centres = trace.centres();
-    let station = |c: Option<&Vec2>| c.map_or(0.0, |c| scenario.ego.reference.project(*c).s);
+    let station = |c: Option<&Vec2>| c.map_or(0.0, |c| ego.reference.project(*c).s);
     let replans: Vec<&super::StepLog> = trace.steps.iter().filter(|s| s.replanned).collect();
     let sim_time = (trace.steps.len().max(1) - 1) as f64 * dt;
     Report {
@@ -201,12 +211,8 @@ pub fn report(scenario: &Scenario, trace: &Trace) -> Report {
         min_ttc,
         offroad_time: offroad_steps as f64 * dt,
         progress: station(centres.last()) - station(centres.first()),
-        progress_ratio: progress_ratio(scenario, trace),
-        goal: scenario
-            .ego
-            .goal
-            .as_ref()
-            .map(|_| GoalResult { reached: trace.goal_reached.is_some(), t: trace.goal_reached }),
+        progress_ratio: progress_ratio(scenario, ego, trace),
+        goal: ego.goal.as_ref().map(|_| GoalResult { reached: trace.goal_reached.is_some(), t: trace.goal_reached }),
         comfort: Comfort {
             longitudinal_accel: signal(&lon, |a| (LON_ACCEL.0..=LON_ACCEL.1).contains(&a)),
             lateral_accel: signal(&lat, |a| a.abs() <= LAT_ACCEL),
@@ -225,10 +231,10 @@ pub fn report(scenario: &Scenario, trace: &Trace) -> Report {
 
 /// The ego's progress along its reference over the logged ego's in the same time (None without a
 /// logged ego, or when the logged ego hardly moved).
-fn progress_ratio(scenario: &Scenario, trace: &Trace) -> Option<f64> {
-    let logged = scenario.logged_ego.as_ref()?;
+fn progress_ratio(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Option<f64> {
+    let logged = scenario.egos().into_iter().find(|e| std::ptr::eq(e.0, ego))?.2?;
     let (first, last) = (trace.steps.first()?, trace.steps.last()?);
-    let reference = &scenario.ego.reference;
+    let reference = &ego.reference;
     let s_of = |t: f64| logged.track.state_at(t.min(logged.track.end())).map(|s| reference.project(s.pos).s);
     let expert = s_of(last.t)? - s_of(first.t)?;
     let centre = |s: &super::StepLog| s.state.pose.centre(&trace.body);

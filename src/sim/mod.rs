@@ -5,10 +5,12 @@ pub mod closed_loop;
 pub mod contact;
 pub mod idm;
 pub mod metrics;
+pub mod multi;
 pub mod trace;
 
 pub use closed_loop::{ClosedLoop, ReplayOptions};
 pub use metrics::{Report, Timing};
+pub use multi::replay_all;
 pub use trace::{StepLog, Trace};
 
 use crate::config::Config;

@@ -54,6 +54,8 @@ pub struct Trace {
     pub plans: Vec<Vec<Vec2>>,
     /// What the ego perceived at each replan (kept when the replay options ask for it).
     pub perceptions: Vec<Arc<Perception>>,
+    /// The scenario's other egos as agents, with the tracks they drove.
+    pub companions: Vec<crate::scene::Agent>,
     /// When the ego first satisfied its goal region [s].
     pub goal_reached: Option<f64>,
 }

@@ -6,8 +6,9 @@ Usage: python check_solutions.py SCENARIO.xml SOLUTION.xml [SCENARIO.xml SOLUTIO
 For each pair, prints one JSON line with the outcome of the drivability checker's checks:
 starts_at_correct_state, solution_feasible (kinematic feasibility of the declared vehicle model
 and type), obstacle_collision (against the scenario's obstacles), boundary_collision (road
-boundary by aligned triangulation) and goal_reached. A failed check records its exception text.
-Exit code 0 when every pair passed the start, feasibility and obstacle checks, 1 otherwise.
+boundary by aligned triangulation), goal_reached and solved_all_problems. A failed check records
+its exception text. Exit code 0 when every pair passed the start, feasibility, obstacle, boundary
+and all-problems checks, 1 otherwise.
 Obstacles named with --ignore-obstacle (the logged ego a scenario keeps) are removed first.
 """
 import json
@@ -45,6 +46,7 @@ def check(scenario_path, solution_path, ignore):
         "obstacle_collision": lambda: sc.obstacle_collision(scenario, planning_problems, solution),
         "boundary_collision": lambda: boundary_collision(scenario, planning_problems, solution),
         "goal_reached": lambda: sc.goal_reached(scenario, planning_problems, solution),
+        "solved_all_problems": lambda: sc.solved_all_problems(planning_problems, solution),
     }
     out = {"scenario": str(scenario.scenario_id), "solution": solution_path}
     for name, fn in checks.items():
@@ -53,9 +55,11 @@ def check(scenario_path, solution_path, ignore):
         except Exception as e:  # a failed check raises; record why
             out[name] = "failed: " + (str(e) or type(e).__name__) + (
                 " <- " + str(e.__cause__) if e.__cause__ else "")
-    # Pass: starts right, feasible (True) and no obstacle collision (False, not an exception).
+    # Pass: every problem solved, starting right, feasible (True), without obstacle collision and
+    # inside the road boundary (False, not an exception).
     out["passed"] = out["starts_at_correct_state"] is True and out["solution_feasible"] is True \
-        and out["obstacle_collision"] is False
+        and out["obstacle_collision"] is False and out["boundary_collision"] is False \
+        and out["solved_all_problems"] is True
     return out
 
 

@@ -181,7 +181,7 @@ fn goal_regions_take_polygons_lanes_and_windows() {
         1,
     );
     let s = scenario::parse("goal.toml", &text).unwrap_or_else(|e| panic!("{e}"));
-    let g = s.ego.goal.as_ref().unwrap();
+    let g = s.ego.target().unwrap();
     assert_eq!((g.shapes.len(), g.lanes.clone()), (2, vec![0]));
     assert!(g.reached(4.5, v2(50.0, 0.0), 0.1, 5.0));
     assert!(g.reached(4.5, v2(50.0, 0.0), 0.1 + std::f64::consts::TAU, 5.0), "heading modulo 2 pi");
@@ -189,9 +189,15 @@ fn goal_regions_take_polygons_lanes_and_windows() {
     assert!(!g.reached(4.5, v2(50.0, 0.0), 0.3, 5.0), "heading outside");
     assert!(!g.reached(4.5, v2(50.0, 0.0), 0.1, 7.0), "too fast");
     assert!(!g.reached(4.5, v2(50.0, 5.0), 0.1, 5.0), "off the goal lane");
-    // The goal lane is also where the route goes, and the speed target arrives in the window.
-    let station = s.ego.goal_station.unwrap();
-    assert!((planner::plan::speed::speed_target(&s.ego, 0.0, 0.0) - station / 4.5).abs() < 1e-9);
+    // The goal lane is also where the route goes; before the window opens the ego waits inside
+    // the region (stopped short of its exit), once it is open it drives on at the desired speed
+    // (capped into the speed window).
+    let (station, exit) = (s.ego.goal_station.unwrap(), s.ego.goal_exit.unwrap());
+    assert!(exit > station + 10.0, "{station} {exit}");
+    let target = |t: f64, at: f64| planner::plan::speed::speed_target(&s.ego, t, at);
+    assert!(target(0.0, 0.0) > 0.0 && target(0.0, 0.0) <= 10.0);
+    assert_eq!(target(3.0, exit - 0.5), 0.0, "waits inside the region");
+    assert!(target(4.5, exit - 0.5) > 0.0, "the window is open");
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { lanes = [\"a\"], time = [5.0, 4.0] }");
     assert!(m.contains("ego.goal.time") && m.contains("min <= max"), "{m}");
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { x = 1.0, radius = 2.0 }");

@@ -4,6 +4,7 @@ mod architecture;
 mod cli;
 mod common;
 mod commonroad;
+mod corpus;
 mod fields;
 mod inputs;
 mod plan;

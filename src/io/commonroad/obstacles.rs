@@ -1,0 +1,363 @@
+//! Obstacles: every kind and type a file holds becomes an agent (a traffic participant with a
+//! timed track, static ones a single state) or a non-drivable area (buildings, pillars, medians,
+//! construction zones, road boundaries); nothing is dropped without a note. Tracks come from a
+//! trajectory, from an occupancy set (a shape per time step, as an oriented box covering it), or,
+//! for a dynamic obstacle with neither, from its initial state held for one step. Shapes may be
+//! rectangles, circles, polygons or groups of them, offset and turned within the obstacle frame.
+
+use roxmltree::Node;
+
+use super::xml::{Res, Xml};
+use crate::geometry::{heading, left_normal, v2, wrap_angle, Vec2};
+use crate::io::raw::{RawAgent, RawState};
+use crate::scene::AgentClass;
+
+/// What the document's obstacles became.
+#[derive(Debug, Default)]
+pub(super) struct Obstacles {
+    pub agents: Vec<RawAgent>,
+    /// Non-drivable areas (world polygons).
+    pub areas: Vec<Vec<[f64; 2]>>,
+    /// The last time step any dynamic obstacle is given at.
+    pub last_step: Option<i64>,
+}
+
+/// An obstacle's role.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Role {
+    Static,
+    Dynamic,
+}
+
+/// A shape in the obstacle frame (or the world, for occupancies).
+#[derive(Debug, Clone)]
+enum Shape {
+    /// Length, width, centre, orientation.
+    Rectangle(f64, f64, [f64; 2], f64),
+    /// Radius, centre.
+    Circle(f64, [f64; 2]),
+    Polygon(Vec<[f64; 2]>),
+}
+
+impl Shape {
+    /// Outline points in the frame of the shape.
+    fn outline(&self) -> Vec<Vec2> {
+        match self {
+            Shape::Rectangle(l, w, c, rot) => crate::geometry::box_corners(v2(c[0], c[1]), *rot, *l, *w).to_vec(),
+            Shape::Circle(r, c) => (0..16)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 16.0;
+                    v2(c[0] + r * a.cos(), c[1] + r * a.sin())
+                })
+                .collect(),
+            Shape::Polygon(pts) => pts.iter().map(|p| v2(p[0], p[1])).collect(),
+        }
+    }
+}
+
+/// Area types: obstacles that are part of the scenery, not traffic.
+const AREA_TYPES: [&str; 9] = [
+    "building",
+    "pillar",
+    "medianStrip",
+    "median_strip",
+    "constructionZone",
+    "construction_zone",
+    "roadBoundary",
+    "road_boundary",
+    "barrier",
+];
+
+/// The agent class of an obstacle type (None: an area type).
+fn class_of(name: &str, id: &str, notes: &mut Vec<String>) -> Option<AgentClass> {
+    Some(match name {
+        "car" | "taxi" | "priorityVehicle" | "parkedVehicle" => AgentClass::Car,
+        "truck" => AgentClass::Truck,
+        "bus" | "train" => AgentClass::Bus,
+        "motorcycle" => AgentClass::Motorcycle,
+        "bicycle" => AgentClass::Bicycle,
+        "pedestrian" => AgentClass::Pedestrian,
+        "unknown" => {
+            notes.push(format!("obstacle {id} of type unknown is kept as an obstacle of class car"));
+            AgentClass::Car
+        }
+        n if AREA_TYPES.contains(&n) => return None,
+        other => {
+            notes
+                .push(format!("obstacle {id} has type `{other}`, which CommonRoad does not define: kept as class car"));
+            AgentClass::Car
+        }
+    })
+}
+
+/// Reads every obstacle; times are `(k - k_ref) dt`.
+pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Vec<String>) -> Res<Obstacles> {
+    let mut out = Obstacles::default();
+    for o in root.children().filter(|c| c.is_element()) {
+        let tag = o.tag_name().name();
+        let role = match tag {
+            "obstacle" => {
+                let role = x.req(o, "role")?;
+                match role.text().unwrap_or("").trim() {
+                    "static" => Role::Static,
+                    "dynamic" => Role::Dynamic,
+                    r => return Err(x.err(role, format!("expected role static or dynamic, found `{r}`"))),
+                }
+            }
+            "dynamicObstacle" => Role::Dynamic,
+            "staticObstacle" | "environmentObstacle" => Role::Static,
+            "phantomObstacle" => {
+                notes.push(format!(
+                    "<phantomObstacle id=\"{}\"> is a virtual obstacle: ignored",
+                    o.attribute("id").unwrap_or("?")
+                ));
+                continue;
+            }
+            _ => continue,
+        };
+        let id = x.attr_id(o)?;
+        let type_name = x.child(o, "type").and_then(|t| t.text()).unwrap_or("unknown").trim().to_string();
+        let class = if tag == "environmentObstacle" { None } else { class_of(&type_name, &id, notes) };
+        let shapes = shapes(x, x.req(o, "shape")?)?;
+        if class.is_none() && role == Role::Static {
+            let (pos, yaw) = match x.child(o, "initialState") {
+                Some(s) => (position(x, s)?, x.value(s, "orientation")?.unwrap_or(0.0)),
+                None => ([0.0, 0.0], 0.0),
+            };
+            for s in &shapes {
+                let pts = world(&s.outline(), pos, yaw);
+                out.areas.push(pts.iter().map(|p| [p.x, p.y]).collect());
+            }
+        } else {
+            let class = class.unwrap_or(AgentClass::Car);
+            // An occupancy set's states are already boxes covering each occupancy.
+            let (length, width, offset, rot) = match occupancy_extent(x, o)? {
+                Some((l, w)) => (l, w, [0.0, 0.0], 0.0),
+                None => local_box(&shapes),
+            };
+            let mut track = Vec::new();
+            let init = x.child(o, "initialState");
+            let mut last = None;
+            if let Some(s) = init {
+                track.push((x.time_step(s)?, state(x, s, k_ref, dt)?));
+            } else if x.child(o, "occupancySet").is_none() {
+                return Err(x.err(o, "expected an <initialState> element"));
+            }
+            if role == Role::Dynamic {
+                if let Some(traj) = x.child(o, "trajectory") {
+                    for s in x.children(traj, "state") {
+                        track.push((x.time_step(s)?, state(x, s, k_ref, dt)?));
+                    }
+                } else if let Some(occ) = x.child(o, "occupancySet") {
+                    track.extend(occupancies(x, occ, k_ref, dt)?);
+                }
+            }
+            // Increasing time steps; a repeated or earlier one is dropped with a note.
+            let mut kept: Vec<(i64, RawState)> = Vec::with_capacity(track.len());
+            for (k, s) in track {
+                if kept.last().is_some_and(|(lk, _)| k <= *lk) {
+                    notes.push(format!(
+                        "obstacle {id}: time step {k} does not follow {}; dropped",
+                        kept.last().map_or(0, |l| l.0)
+                    ));
+                    continue;
+                }
+                kept.push((k, s));
+            }
+            let Some(&(k_first, _)) = kept.first() else { return Err(x.err(o, "expected at least one state")) };
+            if role == Role::Dynamic && kept.len() == 1 {
+                // Present at one step only: it moves on at its speed for that step.
+                let s = kept[0].1;
+                let (yaw, v) = (s.yaw.unwrap_or(0.0), s.v.unwrap_or(0.0));
+                kept.push((
+                    k_first + 1,
+                    RawState { t: s.t + dt, x: s.x + v * dt * yaw.cos(), y: s.y + v * dt * yaw.sin(), ..s },
+                ));
+            }
+            if role == Role::Dynamic {
+                last = kept.last().map(|k| k.0);
+            }
+            let mut states: Vec<RawState> = kept.into_iter().map(|(_, s)| s).collect();
+            if role == Role::Static {
+                states.truncate(1);
+                states[0].v = Some(0.0);
+                states[0].a = Some(0.0);
+            }
+            // The box's own offset and turn in the obstacle frame.
+            if offset != [0.0, 0.0] || rot != 0.0 {
+                for s in &mut states {
+                    let yaw = s.yaw.unwrap_or(0.0);
+                    let c = v2(s.x, s.y) + heading(yaw) * offset[0] + left_normal(heading(yaw)) * offset[1];
+                    (s.x, s.y, s.yaw) = (c.x, c.y, Some(wrap_angle(yaw + rot)));
+                }
+            }
+            if let Some(l) = last {
+                out.last_step = Some(out.last_step.map_or(l, |m| m.max(l)));
+            }
+            out.agents.push(RawAgent { id, class, length: Some(length), width: Some(width), track: states });
+        }
+    }
+    Ok(out)
+}
+
+/// The shapes of a `<shape>` element (several, or nested in a `<shapeGroup>`).
+fn shapes(x: &Xml, shape: Node) -> Res<Vec<Shape>> {
+    let mut out = Vec::new();
+    for s in shape.children().filter(|c| c.is_element()) {
+        let placement = |s: Node| -> Res<([f64; 2], f64)> {
+            let c = match x.child(s, "center") {
+                Some(c) => x.point(c)?,
+                None => [0.0, 0.0],
+            };
+            let rot = match x.child(s, "orientation") {
+                Some(r) => x.number(r)?,
+                None => 0.0,
+            };
+            Ok((c, rot))
+        };
+        let positive = |n: Node, tag: &str| -> Res<f64> {
+            let v = x.num_child(n, tag)?;
+            if v > 0.0 && v < 1e4 {
+                Ok(v)
+            } else {
+                Err(x.err(x.req(n, tag)?, format!("expected a positive size below 10 km, found {v}")))
+            }
+        };
+        match s.tag_name().name() {
+            "rectangle" => {
+                let (c, rot) = placement(s)?;
+                out.push(Shape::Rectangle(positive(s, "length")?, positive(s, "width")?, c, rot));
+            }
+            "circle" => {
+                let (c, _) = placement(s)?;
+                out.push(Shape::Circle(positive(s, "radius")?, c));
+            }
+            "polygon" => {
+                let pts = x.points(s)?;
+                if pts.len() < 3 {
+                    return Err(x.err(s, "expected a polygon of at least 3 points"));
+                }
+                out.push(Shape::Polygon(pts));
+            }
+            "shapeGroup" => out.extend(shapes(x, s)?),
+            other => {
+                return Err(
+                    x.err(s, format!("unsupported shape <{other}>: expected rectangle, circle, polygon or shapeGroup"))
+                )
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(x.err(shape, "expected a <rectangle>, <circle> or <polygon>"));
+    }
+    Ok(out)
+}
+
+/// The box covering `shapes` in the obstacle frame: length, width, centre offset, turn.
+fn local_box(shapes: &[Shape]) -> (f64, f64, [f64; 2], f64) {
+    if let [Shape::Rectangle(l, w, c, rot)] = shapes {
+        return (*l, *w, *c, *rot);
+    }
+    let pts: Vec<Vec2> = shapes.iter().flat_map(|s| s.outline()).collect();
+    let b = crate::geometry::Aabb::of(pts.iter().copied());
+    let c = (b.min + b.max) / 2.0;
+    ((b.max.x - b.min.x).max(0.1), (b.max.y - b.min.y).max(0.1), [c.x, c.y], 0.0)
+}
+
+/// Points of the obstacle frame at pose (`pos`, `yaw`) in the world.
+fn world(pts: &[Vec2], pos: [f64; 2], yaw: f64) -> Vec<Vec2> {
+    let (h, n) = (heading(yaw), left_normal(heading(yaw)));
+    pts.iter().map(|p| v2(pos[0], pos[1]) + h * p.x + n * p.y).collect()
+}
+
+/// A state's position: a point, or the centre of the shape an uncertain position gives.
+fn position(x: &Xml, state: Node) -> Res<[f64; 2]> {
+    let pos = x.req(state, "position")?;
+    if let Some(p) = x.child(pos, "point") {
+        return x.point(p);
+    }
+    let sh = shapes(x, pos).map_err(|_| x.err(pos, "expected a <point> or a shape as the position"))?;
+    let pts: Vec<Vec2> = sh.iter().flat_map(|s| s.outline()).collect();
+    let c = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / pts.len().max(1) as f64;
+    Ok([c.x, c.y])
+}
+
+/// One obstacle state (time relative to `k_ref`).
+fn state(x: &Xml, s: Node, k_ref: i64, dt: f64) -> Res<RawState> {
+    let k = x.time_step(s)?;
+    let [px, py] = position(x, s)?;
+    Ok(RawState {
+        t: (k - k_ref) as f64 * dt,
+        x: px,
+        y: py,
+        yaw: Some(x.value(s, "orientation")?.unwrap_or(0.0)),
+        v: Some(x.value(s, "velocity")?.unwrap_or(0.0).max(0.0)),
+        a: x.value(s, "acceleration")?,
+        ..Default::default()
+    })
+}
+
+/// The states of an occupancy set: per occupancy, the oriented box covering its shapes
+/// (principal axis of the outline), its time the middle of the occupancy's interval; headings
+/// follow the motion between occupancies.
+fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawState)>> {
+    let mut out: Vec<(i64, RawState)> = Vec::new();
+    for o in x.children(occ, "occupancy") {
+        let [a, b] = x.interval(o, "time")?.ok_or_else(|| x.err(o, "expected a <time> element"))?;
+        let k = ((a + b) / 2.0).round() as i64;
+        let pts: Vec<Vec2> = shapes(x, x.req(o, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
+        let (c, yaw) = principal_box(&pts);
+        out.push((k, RawState { t: (k - k_ref) as f64 * dt, x: c.x, y: c.y, yaw: Some(yaw), ..Default::default() }));
+    }
+    // Orient each box along the motion (the principal axis has no sign).
+    for i in 0..out.len() {
+        let j = if i + 1 < out.len() { i + 1 } else { i.saturating_sub(1) };
+        let (p, q) = (v2(out[i].1.x, out[i].1.y), v2(out[j].1.x, out[j].1.y));
+        let d = if j > i { q - p } else { p - q };
+        let yaw = out[i].1.yaw.unwrap_or(0.0);
+        if d.norm() > 1e-3 && heading(yaw).dot(&d) < 0.0 {
+            out[i].1.yaw = Some(wrap_angle(yaw + std::f64::consts::PI));
+        }
+        let span = ((out[j].1.t - out[i].1.t).abs()).max(1e-9);
+        out[i].1.v = Some(if j != i { d.norm() / span } else { 0.0 });
+    }
+    Ok(out)
+}
+
+/// Centre and principal-axis heading of a point set.
+fn principal_box(pts: &[Vec2]) -> (Vec2, f64) {
+    let n = pts.len().max(1) as f64;
+    let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let d = p - m;
+        sxx += d.x * d.x;
+        syy += d.y * d.y;
+        sxy += d.x * d.y;
+    }
+    let yaw = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (u, w) = (heading(yaw), left_normal(heading(yaw)));
+    let (mut lo, mut hi, mut lo2, mut hi2) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for p in pts {
+        let (a, b) = ((p - m).dot(&u), (p - m).dot(&w));
+        (lo, hi, lo2, hi2) = (lo.min(a), hi.max(a), lo2.min(b), hi2.max(b));
+    }
+    (m + u * ((lo + hi) / 2.0) + w * ((lo2 + hi2) / 2.0), yaw)
+}
+
+/// The size of the boxes covering an occupancy set (the largest extent along and across each
+/// occupancy's principal axis), so that the agent's box covers every occupancy.
+fn occupancy_extent(x: &Xml, o: Node) -> Res<Option<(f64, f64)>> {
+    let Some(occ) = x.child(o, "occupancySet") else { return Ok(None) };
+    let (mut l, mut w) = (0.0f64, 0.0f64);
+    for oc in x.children(occ, "occupancy") {
+        let pts: Vec<Vec2> = shapes(x, x.req(oc, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
+        let (c, yaw) = principal_box(&pts);
+        let (u, n) = (heading(yaw), left_normal(heading(yaw)));
+        for p in &pts {
+            l = l.max(2.0 * (p - c).dot(&u).abs());
+            w = w.max(2.0 * (p - c).dot(&n).abs());
+        }
+    }
+    Ok((l > 0.0).then_some((l, w.max(0.1))))
+}
