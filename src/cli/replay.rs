@@ -209,7 +209,7 @@ fn summary_line(r: &Report, timing: &Timing) -> String {
         "{}: goal {}, collision {}, min distance {:.2} m, progress {:.1} m, comfort violations {}, p95 compute {:.1} ms, {:.0}x real time",
         r.scenario,
         summary::goal_text(r),
-        r.collision.as_ref().map_or("none".to_string(), |c| format!("with {} at {:.1} s", c.agent, c.t)),
+        r.collision.as_ref().map_or("none".to_string(), |c| format!("with {} at {:.1} s ({})", c.agent, c.t, c.kind.text())),
         r.min_distance.value,
         r.progress,
         r.comfort.violating_steps,

@@ -26,7 +26,7 @@ pub struct Row {
     /// Egos with a goal, and those that reached it.
     pub goals: usize,
     pub goals_reached: usize,
-    /// The first collision of any ego: "AGENT at T s".
+    /// The first collision of any ego: "AGENT at T s, KIND" (who drove into whom).
     pub collision: Option<String>,
     /// The smallest distance to an agent [m] (None: no agent ever present).
     pub min_distance: Option<f64>,
@@ -54,7 +54,7 @@ impl Row {
             goal: reports.first().map_or("-".into(), |r| goal_text(r)),
             goals: reports.iter().filter(|r| r.goal.is_some()).count(),
             goals_reached: reports.iter().filter(|r| r.goal.as_ref().is_some_and(|g| g.reached)).count(),
-            collision: first_collision.map(|c| format!("{} at {:.1} s", c.agent, c.t)),
+            collision: first_collision.map(|c| format!("{} at {:.1} s, {}", c.agent, c.t, c.kind.text())),
             min_distance: Some(reports.iter().map(|r| r.min_distance.value).fold(f64::INFINITY, f64::min))
                 .filter(|d| d.is_finite()),
             offroad_time: reports.iter().map(|r| r.offroad_time).fold(0.0, f64::max),
@@ -207,7 +207,7 @@ pub fn write(out: &Path, rows: &[Row], timings: &[TimingRow]) -> anyhow::Result<
 /// The summary table, with totals at the end.
 pub fn table(rows: &[Row]) -> String {
     let mut s = format!(
-        "{:<44} {:>4} {:>14} {:>24} {:>10} {:>9} {:>10} {:>7} {:>6}\n",
+        "{:<44} {:>4} {:>14} {:>44} {:>10} {:>9} {:>10} {:>7} {:>6}\n",
         "scenario", "egos", "goal", "collision", "min dist m", "offroad s", "progress m", "comfort", "check"
     );
     for r in rows {
@@ -221,7 +221,7 @@ pub fn table(rows: &[Row]) -> String {
             Some(false) => "FAIL",
         };
         s.push_str(&format!(
-            "{:<44} {:>4} {:>14} {:>24} {:>10} {:>9.1} {:>10.1} {:>7} {:>6}\n",
+            "{:<44} {:>4} {:>14} {:>44} {:>10} {:>9.1} {:>10.1} {:>7} {:>6}\n",
             r.scenario,
             r.egos,
             r.goal,

@@ -19,6 +19,53 @@ pub const LON_JERK: f64 = 4.13;
 pub struct Collision {
     pub t: f64,
     pub agent: String,
+    /// Who drove into whom (see [`CollisionKind::classify`]).
+    pub kind: CollisionKind,
+}
+
+/// Who caused a collision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionKind {
+    /// The ego's footprint overlapped the agent's in the first step: nothing could be done.
+    AtStart,
+    /// The agent (following its recording) drove into an ego that kept its lane at a legal speed
+    /// and was not moving towards it.
+    AgentIntoEgo,
+    /// Otherwise: the ego drove into the agent.
+    EgoIntoAgent,
+}
+
+impl CollisionKind {
+    /// Closing speed of the ego towards the agent below which the ego is not driving into it [m/s].
+    const EGO_CLOSING: f64 = 0.5;
+    /// Lateral offset from the route within which the ego keeps its lane [m].
+    const IN_LANE: f64 = 1.75;
+
+    /// Classifies the first contact at step `k` between the ego (centre `c`, velocity `v_ego`,
+    /// lateral offset `offset` from its route, speed `speed` against its speed limit `limit`) and
+    /// an agent at `agent_c`.
+    pub fn classify(k: usize, c: Vec2, v_ego: Vec2, agent_c: Vec2, offset: f64, speed: f64, limit: f64) -> Self {
+        if k == 0 {
+            return CollisionKind::AtStart;
+        }
+        let towards = (agent_c - c).try_normalize(1e-9).unwrap_or(Vec2::zeros());
+        let ego_closing = v_ego.dot(&towards);
+        let legal = speed <= limit * 1.05 + 0.5;
+        if ego_closing <= Self::EGO_CLOSING && offset.abs() <= Self::IN_LANE && legal {
+            CollisionKind::AgentIntoEgo
+        } else {
+            CollisionKind::EgoIntoAgent
+        }
+    }
+
+    pub fn text(self) -> &'static str {
+        match self {
+            CollisionKind::AtStart => "overlapping at the start",
+            CollisionKind::AgentIntoEgo => "agent into ego",
+            CollisionKind::EgoIntoAgent => "ego into agent",
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -172,7 +219,9 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
                 min_distance = MinDistance { value: d, agent: Some(agent.id.clone()), t: s.t };
             }
             if collision.is_none() && contact::overlaps(&eb, &b) {
-                collision = Some(Collision { t: s.t, agent: agent.id.clone() });
+                let offset = ego.reference.project(eb.c).d;
+                let kind = CollisionKind::classify(k, eb.c, heading(pose.yaw) * v, b.c, offset, v, ego.desired_speed);
+                collision = Some(Collision { t: s.t, agent: agent.id.clone(), kind });
             }
             let vel = state.map_or(Vec2::zeros(), |a| a.vel);
             if let Some(ttc) = contact::time_to_collision(&eb, heading(pose.yaw) * v, &b, vel, 5.0, 0.1) {

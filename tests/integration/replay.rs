@@ -175,3 +175,22 @@ fn a_batch_gives_the_same_files_on_one_and_two_threads() {
         assert!(bytes == &two[name], "{name} differs between the runs");
     }
 }
+
+#[test]
+fn collisions_say_who_drove_into_whom() {
+    use planner::sim::metrics::CollisionKind::{self, AgentIntoEgo, AtStart, EgoIntoAgent};
+    let v2 = |x: f64, y: f64| planner::geometry::Vec2::new(x, y);
+    let (c, v) = (v2(0.0, 0.0), v2(5.0, 0.0));
+    // (step, agent centre, lateral offset, speed, limit)
+    let cases = [
+        (3, v2(-4.0, 0.0), 0.2, 5.0, 10.0, AgentIntoEgo),  // rear-ended in lane
+        (3, v2(0.0, 2.0), 0.2, 5.0, 10.0, AgentIntoEgo),   // side-swiped by a lane changer
+        (3, v2(4.0, 0.0), 0.2, 5.0, 10.0, EgoIntoAgent),   // into the car ahead
+        (3, v2(-4.0, 0.0), 3.0, 5.0, 10.0, EgoIntoAgent),  // out of its lane
+        (3, v2(-4.0, 0.0), 0.2, 15.0, 10.0, EgoIntoAgent), // too fast
+        (0, v2(4.0, 0.0), 0.2, 5.0, 10.0, AtStart),
+    ];
+    for (k, a, offset, speed, limit, want) in cases {
+        assert_eq!(CollisionKind::classify(k, c, v, a, offset, speed, limit), want, "{a:?} {offset} {speed}");
+    }
+}
