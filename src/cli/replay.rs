@@ -252,35 +252,35 @@ fn batch(
         let (k, n) = parse_shard(s)?;
         files = files.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, f)| f).collect();
     }
-    let key = |f: &Path| summary::key(f);
+    let keys: Vec<String> = files.iter().map(|f| summary::key(f)).collect();
     let results = super::parallel_with(
         a.threads,
         files.len(),
         1,
-        |i| key(&files[i]),
-        |i| replay_one(&files[i], &out.join(key(&files[i])), cfg, opts),
+        |i| keys[i].clone(),
+        |i| replay_one(&files[i], &out.join(&keys[i]), cfg, opts),
     );
     let mut rows = Vec::new();
     let mut timings = Vec::new();
     let mut to_check = Vec::new();
-    for (f, r) in files.iter().zip(results) {
+    // `checked[j]` is the row of the j-th solution to check.
+    let mut checked = Vec::new();
+    for ((f, k), r) in files.iter().zip(&keys).zip(results) {
         match r {
             Ok(done) => {
                 if let Some(sol) = &done.solution {
                     to_check.push((f.clone(), sol.clone(), done.logged.clone()));
+                    checked.push(rows.len());
                 }
-                timings.push(TimingRow::of(&key(f), &done.runs));
-                rows.push(Row::of(&key(f), &done.runs));
+                timings.push(TimingRow::of(k, &done.runs));
+                rows.push(Row::of(k, &done.runs));
             }
-            Err(e) => rows.push(Row::failed(&key(f), &format!("{e:#}"))),
+            Err(e) => rows.push(Row::failed(k, &format!("{e:#}"))),
         }
     }
     if let Some(py) = check {
-        let results = summary::check(py, &to_check, out)?;
-        for ((f, _, _), c) in to_check.iter().zip(results) {
-            if let Some(row) = rows.iter_mut().find(|r| r.scenario == key(f)) {
-                row.checks = Some(c);
-            }
+        for (row, c) in checked.into_iter().zip(summary::check(py, &to_check, out)?) {
+            rows[row].checks = Some(c);
         }
     }
     summary::write(out, &rows, &timings)?;

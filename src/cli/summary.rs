@@ -169,9 +169,9 @@ fn check_chunk(python: &Path, script: &Path, pairs: &[(PathBuf, PathBuf, Vec<Str
         .output()
         .map_err(|e| InputError::new("--check-with", "check_with", format!("cannot run {}: {e}", python.display())))?;
     let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
     let mut lines: Vec<Value> = stdout.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
     if lines.is_empty() && !pairs.is_empty() {
-        let stderr = String::from_utf8_lossy(&output.stderr);
         return Err(InputError::new(
             "--check-with",
             "check_with",
@@ -185,7 +185,6 @@ fn check_chunk(python: &Path, script: &Path, pairs: &[(PathBuf, PathBuf, Vec<Str
     }
     // A checker that died part-way leaves the rest unchecked: failed, with the reason.
     while lines.len() < pairs.len() {
-        let stderr = String::from_utf8_lossy(&output.stderr);
         lines.push(serde_json::json!({"passed": false, "error": stderr.lines().last().unwrap_or("no verdict")}));
     }
     Ok(lines)
@@ -279,15 +278,11 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             .into());
         }
     }
+    rows.sort_by(|a, b| a.scenario.cmp(&b.scenario));
     super::ensure_dir(&out.to_path_buf())?;
     write(out, &rows, &timings)?;
-    print!("{}", table_sorted(rows));
+    print!("{}", table(&rows));
     Ok(())
-}
-
-fn table_sorted(mut rows: Vec<Row>) -> String {
-    rows.sort_by(|a, b| a.scenario.cmp(&b.scenario));
-    table(&rows)
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {

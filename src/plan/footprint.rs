@@ -99,8 +99,7 @@ impl Footprint {
 
     /// World corners at pose (x, y, yaw) of the rear axle.
     pub fn corners(&self, x: f64, y: f64, yaw: f64) -> [Vec2; 4] {
-        let c = v2(x, y) + heading(yaw) * self.center_offset;
-        crate::geometry::box_corners(c, yaw, self.length, self.width)
+        crate::geometry::box_corners(self.center(x, y, yaw), yaw, self.length, self.width)
     }
 
     /// The footprint centre at pose (x, y, yaw).

@@ -213,6 +213,25 @@ fn the_module_graph_has_no_cycle() {
 }
 
 #[test]
+fn no_module_imports_a_module_that_imports_it_back_and_the_library_has_no_clap() {
+    let files = library_files();
+    let modules: BTreeSet<String> = files.iter().map(|(m, _)| m.clone()).collect();
+    let lib = std::fs::read_to_string(root().join("src/lib.rs")).unwrap();
+    assert!(!lib.contains("clap"), "src/lib.rs: the library does not use clap");
+    let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (m, text) in &files {
+        assert!(!text.contains("clap"), "{m}: the library does not use clap");
+        edges.insert(m.clone(), references(m, text, &modules));
+    }
+    assert!(edges["risk::scores"].contains("risk::mc_risk"), "the parser sees imports");
+    for (a, targets) in &edges {
+        for b in targets {
+            assert!(!edges.get(b).is_some_and(|t| t.contains(a)), "{a} and {b} import each other");
+        }
+    }
+}
+
+#[test]
 fn no_source_file_is_over_500_lines() {
     let mut long = vec![];
     let src = root().join("src");

@@ -204,17 +204,6 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
 fn shapes(x: &Xml, shape: Node) -> Res<Vec<Shape>> {
     let mut out = Vec::new();
     for s in shape.children().filter(|c| c.is_element()) {
-        let placement = |s: Node| -> Res<([f64; 2], f64)> {
-            let c = match x.child(s, "center") {
-                Some(c) => x.point(c)?,
-                None => [0.0, 0.0],
-            };
-            let rot = match x.child(s, "orientation") {
-                Some(r) => x.number(r)?,
-                None => 0.0,
-            };
-            Ok((c, rot))
-        };
         let positive = |n: Node, tag: &str| -> Res<f64> {
             let v = x.num_child(n, tag)?;
             if v > 0.0 && v < 1e4 {
@@ -225,11 +214,11 @@ fn shapes(x: &Xml, shape: Node) -> Res<Vec<Shape>> {
         };
         match s.tag_name().name() {
             "rectangle" => {
-                let (c, rot) = placement(s)?;
+                let (c, rot) = x.placement(s)?;
                 out.push(Shape::Rectangle(positive(s, "length")?, positive(s, "width")?, c, rot));
             }
             "circle" => {
-                let (c, _) = placement(s)?;
+                let (c, _) = x.placement(s)?;
                 out.push(Shape::Circle(positive(s, "radius")?, c));
             }
             "polygon" => {

@@ -114,14 +114,7 @@ fn outlines(x: &Xml, pos: Node) -> Res<Vec<Vec2>> {
 /// Outlines of one shape element (several for a group).
 fn outlines_of(x: &Xml, s: Node) -> Res<Vec<Vec<Vec2>>> {
     let placement = |s: Node| -> Res<(Vec2, f64)> {
-        let c = match x.child(s, "center") {
-            Some(c) => x.point(c)?,
-            None => [0.0, 0.0],
-        };
-        let rot = match x.child(s, "orientation") {
-            Some(r) => x.number(r)?,
-            None => 0.0,
-        };
+        let (c, rot) = x.placement(s)?;
         Ok((v2(c[0], c[1]), rot))
     };
     Ok(match s.tag_name().name() {

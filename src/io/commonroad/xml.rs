@@ -90,6 +90,19 @@ impl<'a, 'input> Xml<'a, 'input> {
         Ok([self.num_child(node, "x")?, self.num_child(node, "y")?])
     }
 
+    /// A shape's placement: its `<center>` (default the origin) and `<orientation>` (default 0).
+    pub fn placement(&self, shape: Node) -> Res<([f64; 2], f64)> {
+        let c = match self.child(shape, "center") {
+            Some(c) => self.point(c)?,
+            None => [0.0, 0.0],
+        };
+        let rot = match self.child(shape, "orientation") {
+            Some(r) => self.number(r)?,
+            None => 0.0,
+        };
+        Ok((c, rot))
+    }
+
     pub fn points(&self, node: Node) -> Res<Vec<[f64; 2]>> {
         self.children(node, "point").map(|p| self.point(p)).collect()
     }
