@@ -106,7 +106,14 @@ pub fn venv(name: &str, override_var: &str) -> PathBuf {
     if let Ok(p) = std::env::var(override_var) {
         return PathBuf::from(p);
     }
+    // Several tests (and test processes) ask for the same environment at once: one builds it
+    // while the others wait, so none sees it half made or removed under it.
+    static BUILDING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _in_process = BUILDING.lock().unwrap_or_else(|e| e.into_inner());
     let root = root();
+    std::fs::create_dir_all(root.join("target")).unwrap();
+    let lock = std::fs::File::create(root.join(format!("target/{name}-venv.lock"))).unwrap();
+    lock.lock().unwrap();
     let venv = root.join(format!("target/{name}-venv"));
     let python = venv.join("bin/python");
     let requirements = root.join(format!("tests/{name}/requirements.txt"));
