@@ -20,12 +20,29 @@ fn benches(c: &mut Criterion) {
     let first = planner.plan(&snap0, None);
     let u0 = first.model_inputs()[0];
     let x1 = planner.model().step(&to_state(&sc.ego.start), &u0, cfg.plan.dt);
-    let snap1 = Snapshot { t: 0.0, state: vehicle_state(&x1), u_prev: u0, perception: &perception };
+    // One scenario step later: the traffic has moved on too.
+    let perception1 = Perception::observe(&sc, &sc.agents, cfg.plan.dt, &cfg, None);
+    let snap1 = Snapshot { t: cfg.plan.dt, state: vehicle_state(&x1), u_prev: u0, perception: &perception1 };
     let inputs = first.model_inputs();
     let warm: Vec<Input> = (1..=inputs.len()).map(|k| inputs[k.min(inputs.len() - 1)]).collect();
-    let mut solves: Vec<usize> = (0..20).map(|_| planner.plan(&snap1, Some(&warm)).qp_solves).collect();
-    solves.sort();
-    eprintln!("warm-started cycle: median {} QP solves", solves[10]);
+    let problem = planner.problem(&snap1);
+    let warm_clean = problem.is_clean(&problem.evaluate(warm.clone()));
+    let runs: Vec<(usize, u32)> = (0..20)
+        .map(|_| {
+            let p = planner.plan(&snap1, Some(&warm));
+            (p.qp_solves, p.ipm_iterations)
+        })
+        .collect();
+    let median = |mut v: Vec<u64>| {
+        v.sort();
+        v[v.len() / 2]
+    };
+    eprintln!(
+        "warm-started cycle: median {} QP solves, median {} interior-point iterations; warm start clean: {}",
+        median(runs.iter().map(|r| r.0 as u64).collect()),
+        median(runs.iter().map(|r| r.1 as u64).collect()),
+        warm_clean
+    );
     c.bench_function("mpc_cycle_n50", |b| b.iter(|| black_box(planner.plan(&snap1, Some(&warm)))));
 
     // The whole closed-loop replay of the same scenario (9 s of simulated time, 90 replans).

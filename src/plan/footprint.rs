@@ -137,23 +137,57 @@ impl Footprint {
         agg: FootprintAggregation,
         sharpness: f64,
     ) -> FootprintRisk {
+        self.risk_samples(field, x, y, yaw, tau, selected, agg, sharpness).0
+    }
+
+    /// As [`Footprint::risk_selected`], with the whole field's value and world gradient at each
+    /// sample (what [`Footprint::risk_curvature`] differentiates).
+    #[allow(clippy::too_many_arguments)]
+    pub fn risk_samples(
+        &self,
+        field: &Field,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        tau: Option<f64>,
+        selected: Option<&[bool]>,
+        agg: FootprintAggregation,
+        sharpness: f64,
+    ) -> (FootprintRisk, Vec<(f64, Vec2)>) {
         let (h, n) = (heading(yaw), left_normal(heading(yaw)));
         let n_s = self.samples.len();
         let (mut tv, mut tg, mut av, mut ag) =
             (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
+        let mut world = Vec::with_capacity(n_s);
         for b in &self.samples {
             let p = v2(x, y) + h * b.x + n * b.y;
             let s = field.value_grad_split_masked(p, tau, selected);
             // dp/dyaw for a body point b = b.x n - b.y h.
             let dp_dyaw = n * b.x - h * b.y;
             let pose = |g: Vec2| Vector3::new(g.x, g.y, g.dot(&dp_dyaw));
-            tv.push(s.agents.0 + s.others.0 + s.road.0);
-            tg.push(pose(s.agents.1 + s.others.1 + s.road.1));
+            let (value, grad) = (s.agents.0 + s.others.0 + s.road.0, s.agents.1 + s.others.1 + s.road.1);
+            world.push((value, grad));
+            tv.push(value);
+            tg.push(pose(grad));
             av.push(s.agents.0);
             ag.push(pose(s.agents.1));
         }
-        FootprintRisk { total: aggregate(&tv, &tg, agg, sharpness), agents: aggregate(&av, &ag, agg, sharpness) }
+        let risk =
+            FootprintRisk { total: aggregate(&tv, &tg, agg, sharpness), agents: aggregate(&av, &ag, agg, sharpness) };
+        (risk, world)
     }
+}
+
+/// Which second-order model of the footprint risk the QP gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Curvature {
+    /// Each sample's Hessian from finite differences of the field gradient, PSD-projected
+    /// ([`Footprint::risk_curvature`]): two more field queries per sample, a model that is right
+    /// where the field is curved. Cold plans, which iterate to convergence, use it.
+    FiniteDifference,
+    /// The Gauss-Newton model the aggregate carries ([`Aggregate::hess`]), free with the value.
+    /// Warm-started cycles, which take one step from the previous cycle's optimum, use it.
+    GaussNewton,
 }
 
 /// Step of the finite differences of the field gradient [m].
@@ -163,7 +197,8 @@ impl Footprint {
     /// A curvature model of the whole field's R_hat at pose (x, y, yaw) of the rear axle: each
     /// sample's Hessian from forward differences of the analytic field gradient, carried through
     /// the pose (including the samples' turning with yaw) and the aggregation, then projected
-    /// onto the positive semi-definite matrices (negative curvature clipped to zero).
+    /// onto the positive semi-definite matrices (negative curvature clipped to zero). `at_samples`
+    /// are the field's values and gradients at the samples, as [`Footprint::risk_samples`] gives.
     #[allow(clippy::too_many_arguments)]
     pub fn risk_curvature(
         &self,
@@ -172,6 +207,7 @@ impl Footprint {
         y: f64,
         yaw: f64,
         tau: Option<f64>,
+        at_samples: &[(f64, Vec2)],
         agg: FootprintAggregation,
         sharpness: f64,
     ) -> Matrix3<f64> {
@@ -183,9 +219,8 @@ impl Footprint {
         let n_s = self.samples.len();
         let (mut vals, mut grads, mut hess) =
             (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
-        for b in &self.samples {
+        for (b, &(f, g)) in self.samples.iter().zip(at_samples) {
             let p = v2(x, y) + h * b.x + n * b.y;
-            let (f, g) = grad_at(p);
             let (gx, gy) = (grad_at(p + v2(CURVATURE_STEP, 0.0)).1, grad_at(p + v2(0.0, CURVATURE_STEP)).1);
             let (hxx, hyy) = ((gx.x - g.x) / CURVATURE_STEP, (gy.y - g.y) / CURVATURE_STEP);
             let hxy = 0.5 * ((gx.y - g.y) + (gy.x - g.x)) / CURVATURE_STEP;

@@ -79,48 +79,19 @@ impl Planner {
 
     /// The speed aimed for at the snapshot.
     pub fn desired_speed(&self, snap: &Snapshot) -> f64 {
-        let c = snap.state.pose.centre(&self.ego.body);
-        speed_target(&self.ego, snap.t, self.ego.reference.project(c).s)
+        desired_speed(&self.ego, snap)
     }
 
     /// The planning problem of a snapshot.
     pub fn problem<'a>(&'a self, snap: &'a Snapshot) -> Problem<'a> {
-        let x0 = to_state(&snap.state);
-        let field = snap.perception.field.as_ref();
-        Problem {
-            x0,
-            u_prev: snap.u_prev,
-            model: self.model,
-            footprint: &self.footprint,
-            profile: &self.profile,
-            desired_speed: self.desired_speed(snap),
-            field,
-            obstacles: &snap.perception.obstacles,
-            ahead: Problem::ahead_mask(field, &self.footprint, &x0, |a| snap.perception.position(a)),
-            vehicle: &self.vehicle,
-            params: &self.params,
-        }
+        let Planner { ego, params, vehicle, model, footprint, profile, .. } = self;
+        assemble(ego, params, vehicle, model, footprint, profile, snap)
     }
 
     /// Plans from `snap`, warm-started from `warm` inputs (else from the initial guesses).
     pub fn plan(&mut self, snap: &Snapshot, warm: Option<&[Input]>) -> Plan {
         let Planner { ego, params, vehicle, model, footprint, profile, backend } = self;
-        let x0 = to_state(&snap.state);
-        let field = snap.perception.field.as_ref();
-        let c = snap.state.pose.centre(&ego.body);
-        let problem = Problem {
-            x0,
-            u_prev: snap.u_prev,
-            model: *model,
-            footprint,
-            profile,
-            desired_speed: speed_target(ego, snap.t, ego.reference.project(c).s),
-            field,
-            obstacles: &snap.perception.obstacles,
-            ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
-            vehicle,
-            params,
-        };
+        let problem = assemble(ego, params, vehicle, model, footprint, profile, snap);
         optimise(&problem, warm, backend.as_mut())
     }
 
@@ -154,4 +125,38 @@ pub fn vehicle_limits(cfg: &VehicleParams, ego: &Ego) -> VehicleParams {
         max_steer_rate: ego.max_steer_rate.map_or(cfg.max_steer_rate, |m| m.min(cfg.max_steer_rate)),
         ..cfg.clone()
     }
+}
+
+/// The planning problem of `snap` for the planner's parts (the one place a [`Problem`] is put
+/// together; the planner's QP backend stays free to be borrowed mutably beside it).
+fn assemble<'a>(
+    ego: &'a Ego,
+    params: &'a PlanParams,
+    vehicle: &'a VehicleParams,
+    model: &Bicycle,
+    footprint: &'a Footprint,
+    profile: &'a RouteProfile,
+    snap: &'a Snapshot,
+) -> Problem<'a> {
+    let x0 = to_state(&snap.state);
+    let field = snap.perception.field.as_ref();
+    Problem {
+        x0,
+        u_prev: snap.u_prev,
+        model: *model,
+        footprint,
+        profile,
+        desired_speed: desired_speed(ego, snap),
+        field,
+        obstacles: &snap.perception.obstacles,
+        ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
+        vehicle,
+        params,
+    }
+}
+
+/// The speed `ego` aims for at the snapshot (from its footprint centre's station).
+fn desired_speed(ego: &Ego, snap: &Snapshot) -> f64 {
+    let c = snap.state.pose.centre(&ego.body);
+    speed_target(ego, snap.t, ego.reference.project(c).s)
 }

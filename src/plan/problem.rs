@@ -53,6 +53,8 @@ pub struct KeepOut {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepData {
     pub risk: FootprintRisk,
+    /// The whole field's value and world gradient at each footprint sample.
+    pub samples: Vec<(f64, Vec2)>,
     pub rp: RoutePoint,
     /// Lateral offset of the footprint centre and its gradient in (x, y, yaw).
     pub e: f64,
@@ -120,7 +122,7 @@ impl Problem<'_> {
     pub fn step_data(&self, k: usize, x: &State) -> StepData {
         let p = self.params;
         let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
-        let risk = self.footprint.risk_selected(
+        let (risk, samples) = self.footprint.risk_samples(
             self.field,
             x[0],
             x[1],
@@ -152,6 +154,7 @@ impl Problem<'_> {
         let (keep_out, intrusion) = self.keep_out(k, x);
         StepData {
             risk,
+            samples,
             rp,
             e,
             e_grad,

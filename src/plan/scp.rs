@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::footprint::Curvature;
 use super::guess::SpeedTarget;
 use super::layout::Layout;
 use super::model::Input;
@@ -104,9 +105,10 @@ impl Plan {
     }
 }
 
-/// Builds the QP around `t` within the trust region; returns the point that represents `t` in
-/// its variables (states, inputs, and slacks at the violations).
-pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, qp: &mut Qp) -> Vec<f64> {
+/// Builds the QP around `t` within the trust region, with the footprint risk's `curvature`
+/// model; returns the point that represents `t` in its variables (states, inputs, and slacks at
+/// the violations).
+pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, curvature: Curvature, qp: &mut Qp) -> Vec<f64> {
     let (p, veh) = (problem.params, problem.vehicle);
     let n = problem.n();
     let layout = Layout::new(n);
@@ -147,7 +149,7 @@ pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, qp: &mut
         }
     }
     for term in Term::ALL {
-        term.model(problem, &t.xs, &t.us, &t.steps, &layout, qp);
+        term.model(problem, &t.xs, &t.us, &t.steps, &layout, curvature, qp);
     }
     layout.point(&t.xs, &t.us, &slacks(problem, &t.xs, &t.steps))
 }
@@ -178,6 +180,9 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
     let warm = warm.filter(|u| u.len() == n);
     let is_warm = warm.is_some();
     let max_iterations = if warm.is_some() { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
+    // A cold plan iterates to convergence, where a model of the field's curvature pays; a warm
+    // cycle steps once from the previous optimum and takes the free Gauss-Newton model.
+    let curvature = if is_warm { Curvature::GaussNewton } else { Curvature::FiniteDifference };
     let mut best = start(problem, warm);
     let mut trust = TrustRegion::new(p);
     let mut widened = false;
@@ -198,7 +203,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
             break;
         }
         iterations += 1;
-        let z_bar = build_qp(problem, &best, &trust, &mut qp);
+        let z_bar = build_qp(problem, &best, &trust, curvature, &mut qp);
         solves += 1;
         let clock = Instant::now();
         let solved = backend.solve(&qp);

@@ -12,6 +12,7 @@
 
 use serde::Serialize;
 
+use super::footprint::Curvature;
 use super::layout::{Layout, SlackKind, NX};
 use super::model::{Input, State};
 use super::model::{STEER, V, X, Y, YAW};
@@ -98,7 +99,17 @@ impl Term {
     /// Adds the term's convex model around `t` to `qp`: objective entries, and for a soft
     /// constraint its rows `g + grad . (x - x_bar) - s <= 0` and `s >= 0` (inequalities; call after
     /// the equality rows).
-    pub fn model(self, p: &Problem, xs: &[State], us: &[Input], steps: &[StepData], layout: &Layout, qp: &mut Qp) {
+    #[allow(clippy::too_many_arguments)]
+    pub fn model(
+        self,
+        p: &Problem,
+        xs: &[State],
+        us: &[Input],
+        steps: &[StepData],
+        layout: &Layout,
+        curvature: Curvature,
+        qp: &mut Qp,
+    ) {
         let w = p.params;
         let n = p.n();
         let pose = |k: usize| [layout.x(k, X), layout.x(k, Y), layout.x(k, YAW)];
@@ -107,16 +118,20 @@ impl Term {
                 for k in 1..=n {
                     let (x, r) = (&xs[k], &steps[k].risk.total);
                     let tau = w.time_indexed_field.then_some(k as f64 * w.dt);
-                    let curvature = p.footprint.risk_curvature(
-                        p.field,
-                        x[X],
-                        x[Y],
-                        x[YAW],
-                        tau,
-                        w.footprint_aggregation,
-                        w.smooth_max_sharpness,
-                    );
-                    let h = curvature * w.w_risk;
+                    let hess = match curvature {
+                        Curvature::GaussNewton => r.hess,
+                        Curvature::FiniteDifference => p.footprint.risk_curvature(
+                            p.field,
+                            x[X],
+                            x[Y],
+                            x[YAW],
+                            tau,
+                            &steps[k].samples,
+                            w.footprint_aggregation,
+                            w.smooth_max_sharpness,
+                        ),
+                    };
+                    let h = hess * w.w_risk;
                     let g = r.grad * w.w_risk;
                     qp.add_model(
                         pose(k),

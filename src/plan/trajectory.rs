@@ -42,8 +42,12 @@ impl Problem<'_> {
         c
     }
 
-    /// Whether `t` keeps clear of every agent and within the risk budget at every step.
+    /// Whether `t` keeps clear of every agent and within the risk budget at every step. Clear
+    /// means at least half the keep-out margin: a plan whose keep-out row was active (at the
+    /// margin) and is shifted by a cycle comes a little inside it, and is still a plan that
+    /// passes the agent, not one that needs the alternatives.
     pub fn is_clean(&self, t: &Trajectory) -> bool {
-        t.steps.iter().all(|d| d.intrusion <= 0.0 && d.risk.agents.value <= self.params.risk_budget)
+        let tolerance = 0.5 * self.params.collision_margin;
+        t.steps.iter().all(|d| d.intrusion <= tolerance && d.risk.agents.value <= self.params.risk_budget)
     }
 }

@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 use planner::config::Config;
+use planner::plan::footprint::Curvature;
 use planner::plan::layout::{Layout, SlackKind};
 use planner::plan::model::{to_state, Input, State};
 use planner::plan::qp::{Qp, QpBackend, QpError, QpSolution};
@@ -323,7 +324,10 @@ fn every_cost_term_model_matches_finite_differences_of_the_term() {
         for u in follow.iter_mut() {
             *u += Input::new(rng.uniform(-2.0, 2.0), rng.uniform(-0.3, 0.3));
         }
-        for us in [plan.model_inputs(), follow] {
+        // The cold plans' finite-difference curvature and the warm cycles' Gauss-Newton model:
+        // they differ in curvature only, never in gradient.
+        let (fd, gn) = (Curvature::FiniteDifference, Curvature::GaussNewton);
+        for (us, curvature) in [(plan.model_inputs(), fd), (follow.clone(), fd), (follow, gn)] {
             let t = p.evaluate(us);
             let layout = Layout::new(p.n());
             let z = layout.point(&t.xs, &t.us, &slacks(&p, &t.xs, &t.steps));
@@ -334,7 +338,7 @@ fn every_cost_term_model_matches_finite_differences_of_the_term() {
                 for _ in 0..layout.equalities() {
                     qp.row(&[], 0.0);
                 }
-                term.model(&p, &t.xs, &t.us, &t.steps, &layout, &mut qp);
+                term.model(&p, &t.xs, &t.us, &t.steps, &layout, curvature, &mut qp);
                 // Probe random state and input coordinates.
                 for _ in 0..25 {
                     let k = 1 + (rng.next_u64() as usize) % p.n();
@@ -386,7 +390,7 @@ fn predicted_and_actual_decrease_agree_for_small_steps() {
         let p = s.planner.problem(&snap);
         let t = p.evaluate(p.follow_route(SpeedTarget::Desired));
         let mut qp = Qp::default();
-        let z_bar = build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), &mut qp);
+        let z_bar = build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::FiniteDifference, &mut qp);
         let layout = Layout::new(p.n());
         let dir: Vec<Input> = (0..p.n()).map(|_| Input::new(rng.uniform(-1.0, 1.0), rng.uniform(-0.1, 0.1))).collect();
         let mut ratios = vec![];
