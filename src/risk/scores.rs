@@ -128,8 +128,9 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
             };
             row.insert(id, value);
         }
-        if s.frame_share > 0.0 && method != Method::Random {
-            share(&mut row, s.frame_share);
+        let exponent = if method == Method::Kalman { s.kalman_frame_share } else { s.frame_share };
+        if exponent > 0.0 && method != Method::Random {
+            share(&mut row, exponent);
         }
         out.scores.insert(frame, row);
     }
