@@ -136,3 +136,38 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two actors standing still in the ego frame, one 6 m ahead, one 12 m ahead.
+    fn two_actors() -> States {
+        let frames = (1..=4)
+            .map(|f| (f, vec![("near".to_string(), v2(6.0, 0.0)), ("far".to_string(), v2(12.0, 0.0))]))
+            .collect();
+        States { name: "1_test".into(), frames, observed: BTreeMap::new() }
+    }
+
+    #[test]
+    fn each_method_reads_its_own_frame_competition() {
+        let s = two_actors();
+        let ratio = |method: Method, cfg: &Config| {
+            let row = &score(&s, method, Ablation::None, cfg).scores[&4];
+            row["far"] / row["near"]
+        };
+        let base = Config::default();
+        let (range0, kalman0) = (ratio(Method::Range, &base), ratio(Method::Kalman, &base));
+        assert!(range0 > 0.0 && range0 < 1.0 && kalman0 > 0.0 && kalman0 < 1.0, "{range0} {kalman0}");
+        // `frame_share` damps the outscored actor for Range, not for Kalman.
+        let mut c = base.clone();
+        c.risk.frame_share = 2.0;
+        assert!((ratio(Method::Range, &c) - range0.powi(3)).abs() < 1e-12);
+        assert!((ratio(Method::Kalman, &c) - kalman0).abs() < 1e-12);
+        // `kalman_frame_share` the other way round.
+        let mut c = base.clone();
+        c.risk.kalman_frame_share = 2.0;
+        assert!((ratio(Method::Kalman, &c) - kalman0.powi(3)).abs() < 1e-12);
+        assert!((ratio(Method::Range, &c) - range0).abs() < 1e-12);
+    }
+}
