@@ -20,7 +20,7 @@ pub use field::{Ablation, FieldParams, MafParams, PerClass, RpfParams, SpeedUnit
 pub use grid::GridParams;
 pub use plan::{FootprintAggregation, PlanParams};
 pub use prediction::{PredictionParams, PredictorKind};
-pub use risk::{Attenuation, RelativeMotion, RiskParams, ScoreVariant, Tracker, VisibilityShape};
+pub use risk::{Attenuation, McValue, RelativeMotion, RiskParams, ScoreVariant, Tracker, VisibilityShape};
 pub use vehicle::VehicleParams;
 
 use crate::error::InputError;

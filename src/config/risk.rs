@@ -64,6 +64,20 @@ pub enum Attenuation {
     Time,
 }
 
+/// What MC-Risk's RiskBench score reads from an actor's field over the (grown) ego footprint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum McValue {
+    /// The field value itself (the paper's r_{i,t}): height, virtual mass and cross-section.
+    Field,
+    /// How deep the ego lies in the field, in [0, 1]: the Gaussian cross-section
+    /// exp(-z^2 / 2) (z = distance from the mode's path in sigmas, 0 beyond `cutoff_sigmas`),
+    /// times the height relative to the path start (1 - s / s_pt)^2 with `path` attenuation
+    /// (1 with `time`), times the time-to-conflict weight, times the mode probability. No mass:
+    /// the field's shape, not its magnitude, so that actors of any relative speed compare.
+    Depth,
+}
+
 /// Risk identification on scenarios with a map (`planner risk`) and on RiskBench.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -101,6 +115,8 @@ pub struct RiskParams {
     /// MC-Risk on RiskBench: time-to-conflict weighting, each footprint sample's field times
     /// exp(-t / this), t the time the mode reaches the sample's foot point; 0 = off [s]. Default 0.
     pub conflict_time: f64,
+    /// MC-Risk on RiskBench: what the score reads from the field. Default field.
+    pub mc_value: McValue,
     /// Score memory [s]: an actor's score is at least its previous score decayed by
     /// exp(-dt / hold_time), so a risk once seen fades instead of flickering; 0 = off. Default 0.
     pub hold_time: f64,
@@ -142,6 +158,7 @@ impl Default for RiskParams {
             attenuation: Attenuation::Path,
             start_disc: false,
             conflict_time: 0.0,
+            mc_value: McValue::Field,
             hold_time: 0.0,
             frame_share: 0.0,
             kalman_frame_share: 0.0,

@@ -11,9 +11,15 @@
 //! (a car when unknown) at the relative speed, and the mode probability; the modes' fields add up.
 //! With `risk.conflict_time` T > 0 each footprint sample's contribution is weighted by
 //! exp(-t / T), t the time the mode reaches the sample's foot point (time-to-conflict weighting).
+//! With `risk.mc_value = depth` the score is the field's shape instead of its value: per mode
+//! p_m exp(-z^2 / 2) (1 - s / s_pt)^2 exp(-t / T), z the sample's distance from the path in
+//! sigmas (0 beyond the cutoff), s its foot's arc length, t the time the mode gets there; with the
+//! start disc, at least p_m exp(-z0^2 / 2), z0 the distance from the actor's current position in
+//! start widths. It lies in [0, 1] (1: the ego on the predicted path at its start) and leaves out
+//! the virtual mass and the path length, which grow with the relative speed.
 //! A VRU with a known class (recordings) is scored by its VRF instead.
 
-use crate::config::{Attenuation, Config, MafParams, RelativeMotion, VrfParams};
+use crate::config::{Attenuation, Config, MafParams, McValue, RelativeMotion, VrfParams};
 use crate::field::maf::{virtual_mass, ModeField};
 use crate::field::vrf::VrfField;
 use crate::geometry::{Aabb, Vec2};
@@ -45,6 +51,7 @@ pub struct McRisk {
     attenuation: Attenuation,
     start_disc: bool,
     conflict_time: f64,
+    value: McValue,
 }
 
 /// One mode ready for footprint queries: its field (None when it does not move), its points,
@@ -87,6 +94,7 @@ impl McRisk {
             attenuation: cfg.risk.attenuation,
             start_disc: cfg.risk.start_disc,
             conflict_time: cfg.risk.conflict_time,
+            value: cfg.risk.mc_value,
         }
     }
 
@@ -116,16 +124,16 @@ impl McRisk {
                 probability: m.probability,
                 points: m.points,
             })
-            .filter(|b| b.field.is_some() || self.attenuation == Attenuation::Time)
+            .filter(|b| b.field.is_some() || self.attenuation == Attenuation::Time || self.depth_disc())
             .collect();
         if built.is_empty() {
             return 0.0;
         }
-        self.footprint
-            .samples
-            .iter()
-            .map(|b| built.iter().map(|m| self.sample_value(m, *b)).sum::<f64>())
-            .fold(0.0, f64::max)
+        let value = |m: &Built, b: Vec2| match self.value {
+            McValue::Field => self.sample_value(m, b),
+            McValue::Depth => self.sample_depth(m, b),
+        };
+        self.footprint.samples.iter().map(|b| built.iter().map(|m| value(m, *b)).sum::<f64>()).fold(0.0, f64::max)
     }
 
     /// The relative-motion modes of a track, equally likely.
@@ -188,6 +196,33 @@ impl McRisk {
         }
     }
 
+    /// Whether a mode that does not move still scores (depth with the start disc).
+    fn depth_disc(&self) -> bool {
+        self.value == McValue::Depth && self.start_disc
+    }
+
+    /// How deep a footprint sample `b` lies in one mode's field, in [0, p_m] (see the module doc).
+    fn sample_depth(&self, m: &Built, b: Vec2) -> f64 {
+        let p0 = m.points[0];
+        let disc = if self.start_disc {
+            let sigma = (self.maf.k_v * p0.v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max);
+            self.cross_section((b - p0.pos).norm_squared(), sigma)
+        } else {
+            0.0
+        };
+        let path = m.field.as_ref().and_then(|f| f.tube.nearest(b).map(|foot| (f, foot))).map_or(0.0, |(f, foot)| {
+            let s = f.foot_station(&foot);
+            let (t, v) = time_speed_at(&m.points, s);
+            let height = match self.attenuation {
+                Attenuation::Path => (1.0 - s / f.s_pt).clamp(0.0, 1.0).powi(2),
+                Attenuation::Time => 1.0,
+            };
+            let weight = if self.conflict_time > 0.0 { (-t / self.conflict_time).exp() } else { 1.0 };
+            self.cross_section(foot.d2, f.sigma(s, v)) * height * weight
+        });
+        m.probability * path.max(disc)
+    }
+
     /// The Gaussian cross-section at squared distance `d2`, truncated beyond `cutoff_sigmas`.
     fn cross_section(&self, d2: f64, sigma: f64) -> f64 {
         let x = 0.5 * d2 / (sigma * sigma);
@@ -242,6 +277,34 @@ mod tests {
         let near = w.score(&track(v2(10.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
         let far = w.score(&track(v2(40.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
         assert!(near > far && far > 0.0, "{near} {far}");
+    }
+
+    #[test]
+    fn depth_is_graded_by_distance_in_sigmas_and_time() {
+        let mut cfg = Config::default();
+        cfg.risk.mc_value = McValue::Depth;
+        cfg.risk.attenuation = Attenuation::Time;
+        let m = McRisk::new(&cfg);
+        let depth = |y: f64, speed: f64| m.score(&track(v2(20.0, y), v2(-speed, 0.0)), None, 0.0);
+        // On the ego's line the ego is on the path: depth 1 at any closing speed.
+        assert!((depth(0.0, 10.0) - 1.0).abs() < 1e-9 && (depth(0.0, 30.0) - 1.0).abs() < 1e-9);
+        // Off the line it falls with the lateral offset and is 0 beyond the cutoff.
+        let (a, b) = (depth(2.0, 10.0), depth(2.5, 10.0));
+        assert!(a < 1.0 && b < a && b > 0.0, "{a} {b}");
+        assert_eq!(depth(15.0, 10.0), 0.0);
+        // The field value instead grows with the relative speed (mass and path length).
+        let f = McRisk::new(&Config::default());
+        let field = |speed: f64| f.score(&track(v2(20.0, 0.0), v2(-speed, 0.0)), None, 0.0);
+        assert!(field(30.0) > 2.0 * field(10.0));
+        // Time to conflict and the height along the path discount a later conflict.
+        cfg.risk.conflict_time = 1.0;
+        let w = McRisk::new(&cfg);
+        let late = w.score(&track(v2(40.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
+        cfg.risk.conflict_time = 0.0;
+        cfg.risk.attenuation = Attenuation::Path;
+        let p = McRisk::new(&cfg);
+        let along = p.score(&track(v2(30.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
+        assert!(late > 0.0 && late < 0.2 && along > 0.0 && along < 0.5, "{late} {along}");
     }
 
     #[test]
