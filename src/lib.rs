@@ -14,6 +14,7 @@ pub mod io;
 pub mod plan;
 pub mod plot;
 pub mod predict;
+pub mod record;
 pub mod risk;
 pub mod routing;
 pub mod scene;

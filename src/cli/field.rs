@@ -27,6 +27,9 @@ pub struct FieldArgs {
     /// External predictions (JSON, see README) used for the agents they list.
     #[arg(long)]
     pub predictions: Option<PathBuf>,
+    /// The picture's view, `xmin,ymin,xmax,ymax` [m] (default: fitted to the road and agents).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub extent: Option<Vec<f64>>,
 }
 
 #[derive(Serialize)]
@@ -66,6 +69,7 @@ struct FieldReport {
 
 pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
+    let extent = super::extent(&a.extent)?;
     let scenario = super::load_scenario(&a.scenario, &cfg)?;
     if !(a.time >= 0.0 && a.time <= scenario.duration) {
         return Err(InputError::new(
@@ -90,7 +94,7 @@ pub fn run(a: &FieldArgs) -> anyhow::Result<()> {
 
     super::ensure_dir(&a.out)?;
     let title = format!("{}: MC-Risk field at t = {:.1} s", scenario.name, a.time);
-    let svg = planner::plot::field::render(&scenario, &predictions, &layers, a.time, &title)?;
+    let svg = planner::plot::field::render(&scenario, &predictions, &layers, a.time, &title, extent)?;
     super::write(&a.out.join("field.svg"), &svg)?;
 
     let ext = grid.extent();

@@ -140,6 +140,19 @@ pub fn parallel_with<T: Send>(
     results.into_inner().unwrap().into_iter().map(|r| r.expect("every job ran")).collect()
 }
 
+/// The `--extent xmin,ymin,xmax,ymax` of a picture, checked.
+pub fn extent(e: &Option<Vec<f64>>) -> Result<Option<planner::geometry::Aabb>, InputError> {
+    let Some(v) = e else { return Ok(None) };
+    let bad = |why: &str| InputError::new("--extent", "extent", format!("expected xmin,ymin,xmax,ymax [m]: {why}"));
+    if v.len() != 4 {
+        return Err(bad(&format!("found {} numbers", v.len())));
+    }
+    if v.iter().any(|x| !x.is_finite()) || v[2] <= v[0] || v[3] <= v[1] {
+        return Err(bad("finite, with xmax > xmin and ymax > ymin"));
+    }
+    Ok(Some(planner::plot::heat::extent_of([v[0], v[1], v[2], v[3]])))
+}
+
 /// Creates the output directory.
 pub fn ensure_dir(dir: &PathBuf) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", dir.display()))

@@ -37,6 +37,9 @@ pub struct PlanArgs {
     /// with such an `inputs` array, like plan.json) with the planner's objective: DIR/score.json.
     #[arg(long)]
     pub score_inputs: Option<PathBuf>,
+    /// The picture's view, `xmin,ymin,xmax,ymax` [m] (default: fitted to the road and agents).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub extent: Option<Vec<f64>>,
 }
 
 pub fn load_scenario(path: Option<&Path>, cfg: &planner::Config) -> anyhow::Result<Scenario> {
@@ -75,6 +78,7 @@ struct DumpedProblem<'a> {
 
 pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
     let cfg = super::load_config(a.config.as_deref())?;
+    let extent = super::extent(&a.extent)?;
     let scenario = load_scenario(a.scenario.as_deref(), &cfg)?;
     let perception = Perception::observe(&scenario, &scenario.agents, 0.0, &cfg, None);
     let mut planner = Planner::new(&scenario.ego, &scenario.map, &cfg);
@@ -136,6 +140,7 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
         planner.footprint(),
         &result,
         cfg.plan.dt,
+        extent,
     )?;
     super::write(&a.out.join("plan.svg"), &svg)?;
     let report = PlanReport { scenario: &scenario.name, plan: &result, baseline_agent_peak_risk: baseline };

@@ -72,6 +72,19 @@ pub struct ReplayArgs {
     /// check every solution file with them (default: $PLANNER_COMMONROAD_PYTHON, if set).
     #[arg(long)]
     pub check_with: Option<PathBuf>,
+    /// The pictures' view, `xmin,ymin,xmax,ymax` [m] (default: fitted to the ego's path and the agents near it).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub extent: Option<Vec<f64>>,
+    /// Also write a recording for Foxglove (MCAP: map, agents, ego, plan, field and plots per step).
+    #[arg(long, conflicts_with = "scenarios")]
+    pub mcap: Option<PathBuf>,
+}
+
+/// What to write besides the files every replay writes.
+#[derive(Debug, Clone, Default)]
+pub struct Extras {
+    pub extent: Option<planner::geometry::Aabb>,
+    pub mcap: Option<PathBuf>,
 }
 
 pub fn run(c: &ReplayCmd) -> anyhow::Result<()> {
@@ -91,7 +104,8 @@ pub fn run(c: &ReplayCmd) -> anyhow::Result<()> {
     let check = a.check_with.clone().or_else(|| std::env::var_os("PLANNER_COMMONROAD_PYTHON").map(PathBuf::from));
     match (&a.scenario, &a.scenarios) {
         (Some(s), _) => {
-            let done = replay_one(s, &out, &cfg, &opts)?;
+            let extras = Extras { extent: super::extent(&a.extent)?, mcap: a.mcap.clone() };
+            let done = replay_one(s, &out, &cfg, &opts, &extras)?;
             for (r, t) in &done.runs {
                 println!("{}", summary_line(r, t));
             }
@@ -102,7 +116,10 @@ pub fn run(c: &ReplayCmd) -> anyhow::Result<()> {
             println!("wrote {}", out.display());
             Ok(())
         }
-        (None, Some(dir)) => batch(dir, &out, &cfg, &opts, a, check.as_deref()),
+        (None, Some(dir)) => {
+            let extras = Extras { extent: super::extent(&a.extent)?, mcap: None };
+            batch(dir, &out, &cfg, &opts, a, &extras, check.as_deref())
+        }
         (None, None) => {
             Err(InputError::new("--scenario", "scenario", "expected --scenario FILE or --scenarios FOLDER").into())
         }
@@ -121,10 +138,18 @@ pub struct Replayed {
 
 /// Replays one scenario and writes its files into `out` (the main ego's; each further ego's in
 /// `out/problem-<id>/`).
-pub fn replay_one(path: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -> anyhow::Result<Replayed> {
+pub fn replay_one(
+    path: &Path,
+    out: &Path,
+    cfg: &Config,
+    opts: &ReplayOptions,
+    extras: &Extras,
+) -> anyhow::Result<Replayed> {
     let scenario = super::load_scenario(path, cfg)?;
     let started = std::time::Instant::now();
-    let runs = replay_all(&scenario, cfg, opts, &path.display().to_string())?;
+    // The perceptions are kept for the animation's field frames and the recording.
+    let opts = ReplayOptions { keep_perceptions: true, ..*opts };
+    let runs = replay_all(&scenario, cfg, &opts, &path.display().to_string())?;
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     super::ensure_dir(&out.to_path_buf())?;
     let egos = scenario.egos();
@@ -139,8 +164,7 @@ pub fn replay_one(path: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -
         super::write(&dir.join("timing.csv"), &timing_csv(trace))?;
         super::write(&dir.join("steps.csv"), &steps_csv(trace))?;
         if k == 0 {
-            super::write(&dir.join("replay.svg"), &planner::plot::replay::render(&scenario, report, trace)?)?;
-            super::write(&dir.join("replay-animated.svg"), &planner::plot::animation::render(&scenario, trace))?;
+            write_pictures(&dir, &scenario, report, trace, cfg, extras)?;
         }
         if let Some(id) = problem {
             solutions.push(ProblemSolution {
@@ -160,6 +184,30 @@ pub fn replay_one(path: &Path, out: &Path, cfg: &Config, opts: &ReplayOptions) -
     };
     let logged = egos.iter().filter_map(|e| e.2.map(|a| a.id.clone())).collect();
     Ok(Replayed { runs: reports, solution, logged })
+}
+
+/// replay.svg, replay-animated.svg and, on request, the MCAP recording of the main ego's run.
+fn write_pictures(
+    dir: &Path,
+    scenario: &planner::scene::Scenario,
+    report: &Report,
+    trace: &Trace,
+    cfg: &Config,
+    extras: &Extras,
+) -> anyhow::Result<()> {
+    use planner::plot::{animation, replay};
+    super::write(&dir.join("replay.svg"), &replay::render(scenario, report, trace, extras.extent)?)?;
+    let (samples, _) = replay::sample_steps(trace);
+    let ext = extras.extent.unwrap_or_else(|| replay::fit_extent(scenario, trace, &samples));
+    let grid = animation::frame_grid(&ext, cfg.grid.resolution);
+    // One field frame every half second (or every step, when steps are longer).
+    let every = (0.5 / trace.dt).round().max(1.0) as usize;
+    let frames = animation::field_frames(scenario, trace, cfg, &grid, every);
+    super::write(&dir.join("replay-animated.svg"), &animation::render(scenario, trace, &grid, &frames, extras.extent))?;
+    if let Some(path) = &extras.mcap {
+        planner::record::write(path, scenario, trace, cfg)?;
+    }
+    Ok(())
 }
 
 fn steps_csv(trace: &Trace) -> String {
@@ -235,6 +283,7 @@ fn batch(
     cfg: &Config,
     opts: &ReplayOptions,
     a: &ReplayArgs,
+    extras: &Extras,
     check: Option<&Path>,
 ) -> anyhow::Result<()> {
     let mut files = super::list_files(dir, "toml")?;
@@ -258,7 +307,7 @@ fn batch(
         files.len(),
         1,
         |i| keys[i].clone(),
-        |i| replay_one(&files[i], &out.join(&keys[i]), cfg, opts),
+        |i| replay_one(&files[i], &out.join(&keys[i]), cfg, opts, extras),
     );
     let mut rows = Vec::new();
     let mut timings = Vec::new();

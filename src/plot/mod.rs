@@ -2,8 +2,11 @@
 //! heatmaps with a colour bar, agents and predicted modes. Axes always have equal scales.
 
 pub mod animation;
+mod animation_panels;
 pub mod field;
+pub mod heat;
 pub mod plan;
+pub mod raster;
 pub mod replay;
 pub mod risk;
 
@@ -58,63 +61,6 @@ pub fn color_scale(v: f64, vmax: f64) -> f64 {
     }
 }
 
-/// Draws a grid layer as rectangles, merging runs of equal colour along rows (64 levels).
-pub fn draw_heatmap(chart: &mut MapChart<'_, '_>, grid: &Grid, values: &[f64], vmax: f64) -> anyhow::Result<()> {
-    let level = |v: f64| (color_scale(v, vmax) * 63.0).round() as u32;
-    let mut rects = Vec::new();
-    for j in 0..grid.ny {
-        let row = &values[j * grid.nx..(j + 1) * grid.nx];
-        let mut start = 0;
-        while start < grid.nx {
-            let l = level(row[start]);
-            let mut end = start + 1;
-            while end < grid.nx && level(row[end]) == l {
-                end += 1;
-            }
-            let x0 = grid.x0 + start as f64 * grid.resolution;
-            let x1 = grid.x0 + end as f64 * grid.resolution;
-            let y0 = grid.y0 + j as f64 * grid.resolution;
-            rects.push(Rectangle::new([(x0, y0), (x1, y0 + grid.resolution)], colormap(l as f64 / 63.0).filled()));
-            start = end;
-        }
-    }
-    chart.draw_series(rects).map_err(pe)?;
-    Ok(())
-}
-
-/// A vertical colour bar for values 0..vmax on the square-root scale of [`color_scale`].
-pub fn draw_colorbar(
-    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
-    vmax: f64,
-    label: &str,
-) -> anyhow::Result<()> {
-    let mut chart = ChartBuilder::on(area)
-        .margin_top(20)
-        .margin_bottom(45)
-        .margin_right(10)
-        .y_label_area_size(50)
-        .caption(label, ("sans-serif", 14))
-        .build_cartesian_2d(0.0..1.0, 0.0..vmax.max(1e-9))
-        .map_err(pe)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .disable_x_axis()
-        .y_labels(8)
-        .y_label_style(("sans-serif", 12))
-        .y_label_formatter(&|v| format!("{v:.0}"))
-        .draw()
-        .map_err(pe)?;
-    let n = 128;
-    chart
-        .draw_series((0..n).map(|k| {
-            let (a, b) = (vmax * (k as f64 / n as f64).powi(2), vmax * ((k + 1) as f64 / n as f64).powi(2));
-            Rectangle::new([(0.0, a), (1.0, b)], colormap((k as f64 + 0.5) / n as f64).filled())
-        }))
-        .map_err(pe)?;
-    Ok(())
-}
-
 /// Which cell centres of `grid` are on the drivable area (all of them without a map).
 pub fn drivable_mask(map: &Map, grid: &Grid) -> Vec<bool> {
     if map.is_empty() {
@@ -123,21 +69,39 @@ pub fn drivable_mask(map: &Map, grid: &Grid) -> Vec<bool> {
     (0..grid.len()).map(|c| map.is_drivable(grid.center(c % grid.nx, c / grid.nx))).collect()
 }
 
-/// The colour-scale top: the largest value on the drivable area, so that the constant off-road
-/// penalty saturates instead of washing out the agents' fields.
-pub fn on_road_max(values: &[f64], inside: &[bool]) -> f64 {
-    values.iter().zip(inside).filter(|(_, &i)| i).map(|(v, _)| *v).fold(0.0, f64::max)
+/// Runs of consecutive `points` inside `view` (a little enlarged), so that lines leaving the
+/// view end at its edge instead of running over the axes.
+pub fn clip_runs(points: &[Vec2], view: &Aabb) -> Vec<Vec<(f64, f64)>> {
+    let v = view.expanded(0.5);
+    let mut runs = Vec::new();
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    for p in points {
+        if v.contains(*p) {
+            run.push((p.x, p.y));
+        } else if !run.is_empty() {
+            runs.push(std::mem::take(&mut run));
+        }
+    }
+    if !run.is_empty() {
+        runs.push(run);
+    }
+    runs.retain(|r| r.len() > 1);
+    runs
 }
 
-/// Outlines the drivable area (the boundary of the union of its polygons, traced on `grid`
-/// from `inside`, see [`drivable_mask`]) and draws lane centerlines.
-pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, grid: &Grid, inside: &[bool]) -> anyhow::Result<()> {
+/// Draws lane centerlines (with a chevron for the driving direction) and crosswalks inside
+/// `view`; the drivable area itself is the road raster under them.
+pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, view: &Aabb) -> anyhow::Result<()> {
+    let line = WHITE.mix(0.4).stroke_width(1);
     for lane in &map.lanes {
-        let pts: Vec<(f64, f64)> = lane.centerline.points().iter().map(|p| (p.x, p.y)).collect();
-        chart.draw_series(std::iter::once(PathElement::new(pts, WHITE.mix(0.45).stroke_width(1)))).map_err(pe)?;
-        // A small chevron at the end shows the driving direction.
+        for run in clip_runs(lane.centerline.points(), view) {
+            chart.draw_series(std::iter::once(PathElement::new(run, line))).map_err(pe)?;
+        }
         let c = &lane.centerline;
         let (tip, t) = (c.point_at(c.length() - 0.5), c.tangent_at(c.length()));
+        if !view.contains(tip) {
+            continue;
+        }
         let n = crate::geometry::left_normal(t);
         let (a, b) = (tip - t * 1.2 + n * 0.7, tip - t * 1.2 - n * 0.7);
         chart
@@ -148,32 +112,12 @@ pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, grid: &Grid, inside: &[
             .map_err(pe)?;
     }
     for cw in &map.crosswalks {
-        let mut pts: Vec<(f64, f64)> = cw.points.iter().map(|p| (p.x, p.y)).collect();
+        let mut pts = cw.points.clone();
         pts.push(pts[0]);
-        chart.draw_series(std::iter::once(PathElement::new(pts, WHITE.mix(0.8).stroke_width(1)))).map_err(pe)?;
-    }
-    if map.is_empty() {
-        return Ok(());
-    }
-    // Drivable-area edge: cell sides between an inside and an outside cell centre.
-    let r = grid.resolution;
-    let mut edges = Vec::new();
-    for j in 0..grid.ny {
-        for i in 0..grid.nx {
-            let here = inside[j * grid.nx + i];
-            let x = grid.x0 + (i as f64 + 1.0) * r;
-            let y = grid.y0 + (j as f64 + 1.0) * r;
-            if i + 1 < grid.nx && inside[j * grid.nx + i + 1] != here {
-                edges.push(vec![(x, y - r), (x, y)]);
-            }
-            if j + 1 < grid.ny && inside[(j + 1) * grid.nx + i] != here {
-                edges.push(vec![(x - r, y), (x, y)]);
-            }
+        for run in clip_runs(&pts, view) {
+            chart.draw_series(std::iter::once(PathElement::new(run, WHITE.mix(0.8).stroke_width(1)))).map_err(pe)?;
         }
     }
-    chart
-        .draw_series(edges.into_iter().map(|e| PathElement::new(e, RGBColor(0, 230, 255).stroke_width(2))))
-        .map_err(pe)?;
     Ok(())
 }
 
@@ -188,35 +132,44 @@ pub fn class_color(c: AgentClass) -> RGBColor {
     }
 }
 
-fn closed(corners: &[Vec2]) -> Vec<(f64, f64)> {
+pub fn closed(corners: &[Vec2]) -> Vec<(f64, f64)> {
     let mut v: Vec<(f64, f64)> = corners.iter().map(|p| (p.x, p.y)).collect();
     v.push(v[0]);
     v
 }
 
-/// Draws predicted modes (line opacity by probability) and the agents' footprints at time `t`.
+/// Draws predicted modes (line opacity by probability) and the agents' footprints at time `t`
+/// with their ids, inside `view`.
 pub fn draw_agents(
     chart: &mut MapChart<'_, '_>,
     agents: &[Agent],
     predictions: &[Prediction],
     t: f64,
+    view: &Aabb,
 ) -> anyhow::Result<()> {
     for pr in predictions {
         let color = class_color(agents[pr.agent].class);
         for m in &pr.modes {
-            let pts: Vec<(f64, f64)> = m.points.iter().map(|p| (p.pos.x, p.pos.y)).collect();
+            let pts: Vec<Vec2> = m.points.iter().map(|p| p.pos).collect();
             let alpha = 0.3 + 0.7 * m.probability;
-            chart.draw_series(std::iter::once(PathElement::new(pts, color.mix(alpha).stroke_width(1)))).map_err(pe)?;
+            for run in clip_runs(&pts, view) {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(run, color.mix(alpha).stroke_width(1))))
+                    .map_err(pe)?;
+            }
         }
     }
     for a in agents {
         let Some(s) = a.track.state_at(t) else {
             continue;
         };
+        if !view.contains(s.pos) {
+            continue;
+        }
         let color = class_color(a.class);
         let fp = a.footprint(&s);
-        chart.draw_series(std::iter::once(Polygon::new(closed(&fp), color.mix(0.35).filled()))).map_err(pe)?;
-        chart.draw_series(std::iter::once(PathElement::new(closed(&fp), color.stroke_width(2)))).map_err(pe)?;
+        chart.draw_series(std::iter::once(Polygon::new(closed(&fp), color.mix(0.7).filled()))).map_err(pe)?;
+        chart.draw_series(std::iter::once(PathElement::new(closed(&fp), BLACK.stroke_width(1)))).map_err(pe)?;
         let label = (s.pos.x + a.length.max(a.width) / 2.0 + 0.3, s.pos.y + a.width.max(1.0));
         chart
             .draw_series(std::iter::once(Text::new(a.id.clone(), label, ("sans-serif", 12).into_font().color(&WHITE))))
@@ -253,15 +206,19 @@ pub fn draw_goal(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> 
     Ok(())
 }
 
-/// Draws the ego footprint and its reference path.
-pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> {
-    let pts: Vec<(f64, f64)> = ego.reference.points().iter().map(|p| (p.x, p.y)).collect();
-    let green = RGBColor(0, 255, 140);
-    chart.draw_series(std::iter::once(PathElement::new(pts, green.mix(0.7).stroke_width(2)))).map_err(pe)?;
+/// The ego's colour in pictures.
+pub const EGO_GREEN: RGBColor = RGBColor(0, 255, 140);
+
+/// Draws the ego footprint and its reference path (inside `view`).
+pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego, view: &Aabb) -> anyhow::Result<()> {
+    let green = EGO_GREEN;
+    for run in clip_runs(ego.reference.points(), view) {
+        chart.draw_series(std::iter::once(PathElement::new(run, green.mix(0.7).stroke_width(2)))).map_err(pe)?;
+    }
     let fp = ego.start.pose.corners(&ego.body);
     let c = ego.start_centre();
-    chart.draw_series(std::iter::once(Polygon::new(closed(&fp), green.mix(0.5).filled()))).map_err(pe)?;
-    chart.draw_series(std::iter::once(PathElement::new(closed(&fp), green.stroke_width(2)))).map_err(pe)?;
+    chart.draw_series(std::iter::once(Polygon::new(closed(&fp), green.mix(0.8).filled()))).map_err(pe)?;
+    chart.draw_series(std::iter::once(PathElement::new(closed(&fp), BLACK.stroke_width(1)))).map_err(pe)?;
     chart
         .draw_series(std::iter::once(Text::new(
             "ego".to_string(),
@@ -291,12 +248,23 @@ pub fn time_panel(
     let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
     let mut chart = ChartBuilder::on(area)
         .margin(6)
+        .margin_right(12)
         .caption(title, ("sans-serif", 12))
-        .x_label_area_size(24)
-        .y_label_area_size(46)
+        .x_label_area_size(34)
+        .y_label_area_size(58)
         .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
         .map_err(pe)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc(unit).label_style(("sans-serif", 10)).draw().map_err(pe)?;
+    // Label areas wide enough for the tick labels and the axis title side by side.
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(unit)
+        .x_labels(6)
+        .y_labels(5)
+        .label_style(("sans-serif", 10))
+        .axis_desc_style(("sans-serif", 11))
+        .draw()
+        .map_err(pe)?;
     chart.draw_series(LineSeries::new(t.iter().zip(y).map(|(a, b)| (*a, *b)), color.stroke_width(2))).map_err(pe)?;
     Ok(())
 }

@@ -3,11 +3,11 @@
 
 use plotters::prelude::*;
 
-use super::{
-    draw_agents, draw_ego, draw_heatmap, draw_map, drivable_mask, map_chart, on_road_max, pe, time_panel as panel,
-    view_size,
-};
+use super::heat::{draw_colorbars, draw_field, fit_extent};
+use super::raster::splice;
+use super::{draw_agents, draw_ego, draw_map, drivable_mask, map_chart, pe, time_panel as panel, view_size};
 use crate::field::Layers;
+use crate::geometry::{Aabb, Vec2};
 use crate::plan::footprint::Footprint;
 use crate::plan::Plan;
 use crate::predict::Prediction;
@@ -21,36 +21,40 @@ pub fn render(
     footprint: &Footprint,
     plan: &Plan,
     dt: f64,
+    extent: Option<Aabb>,
 ) -> anyhow::Result<String> {
     let grid = layers.grid;
-    let extent = grid.extent();
-    let (w, h) = view_size(&extent, 760.0);
-    let panels_w = 420u32;
-    let size = (w + 80 + panels_w, (h + 80).max(640));
+    let inside = drivable_mask(&scenario.map, &grid);
+    let path: Vec<Vec2> =
+        plan.states.iter().map(|s| footprint.center(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw)).collect();
+    let view = extent.unwrap_or_else(|| {
+        let mut pts = super::field::key_points(scenario, predictions, 0.0);
+        pts.extend(&path);
+        fit_extent(&grid, &inside, &pts, super::field::MARGIN)
+    });
+    let (w, h) = view_size(&view, 760.0);
+    let (bar_w, panels_w) = (150u32, 420u32);
+    let size = (w + 80 + bar_w + panels_w, (h + 80).max(640));
     let mut svg = String::new();
+    let mut pending = Vec::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        let (main, side) = root.split_horizontally(w + 80);
-        let inside = drivable_mask(&scenario.map, &grid);
-        let vmax = on_road_max(&layers.total, &inside);
+        let (left, rest) = root.split_horizontally(w + 80);
+        let (main, _) = left.split_vertically(h + 80);
+        let (bars, side) = rest.split_horizontally(bar_w);
         let title = format!("{}: plan ({:?}, {} SCP iterations)", scenario.name, plan.status, plan.iterations);
-        let mut chart = map_chart(&main, &extent, &title)?;
-        draw_heatmap(&mut chart, &grid, &layers.total, vmax)?;
-        draw_map(&mut chart, &scenario.map, &grid, &inside)?;
+        let mut chart = map_chart(&main, &view, &title)?;
+        let scales = draw_field(&mut chart, layers, &inside, &view, &mut pending)?;
+        draw_map(&mut chart, &scenario.map, &view)?;
         super::draw_goal(&mut chart, &scenario.ego)?;
-        draw_agents(&mut chart, &scenario.agents, predictions, 0.0)?;
-        draw_ego(&mut chart, &scenario.ego)?;
-        let path: Vec<(f64, f64)> = plan
-            .states
-            .iter()
-            .map(|s| {
-                let c = footprint.center(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw);
-                (c.x, c.y)
-            })
-            .collect();
+        draw_agents(&mut chart, &scenario.agents, predictions, 0.0, &view)?;
+        draw_ego(&mut chart, &scenario.ego, &view)?;
         let cyan = RGBColor(0, 255, 255);
-        chart.draw_series(std::iter::once(PathElement::new(path, cyan.stroke_width(2)))).map_err(pe)?;
+        for run in super::clip_runs(&path, &view) {
+            chart.draw_series(std::iter::once(PathElement::new(run, cyan.stroke_width(2)))).map_err(pe)?;
+        }
+        draw_colorbars(&bars.margin(0, size.1.saturating_sub(480), 0, 0), scales, &mut pending)?;
         for s in plan.states.iter().step_by(5) {
             let mut c: Vec<(f64, f64)> = footprint
                 .corners(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw)
@@ -72,5 +76,5 @@ pub fn render(
         panel(&rows[3], "footprint risk (peak sample)", "risk", &t, &plan.peak_risk, RGBColor(150, 30, 150))?;
         root.present().map_err(pe)?;
     }
-    Ok(svg)
+    Ok(splice(&svg, &pending))
 }

@@ -3,7 +3,9 @@
 
 use plotters::prelude::*;
 
-use super::{class_color, draw_agents, draw_heatmap, draw_map, drivable_mask, map_chart, on_road_max, pe, view_size};
+use super::heat::{draw_colorbars, draw_field, fit_extent};
+use super::raster::splice;
+use super::{class_color, draw_agents, draw_map, drivable_mask, map_chart, pe, view_size};
 use crate::field::Layers;
 use crate::geometry::box_corners;
 use crate::risk::scene::FrameRisk;
@@ -20,21 +22,27 @@ pub fn render(
     threshold: f64,
 ) -> anyhow::Result<String> {
     let grid = layers.grid;
-    let extent = grid.extent();
-    let (w, h) = view_size(&extent, 640.0);
-    let size = (w + 70 + 520, h + 70);
+    let inside = drivable_mask(&scenario.map, &grid);
+    let t = frames[k].t;
+    let mut pts = vec![trace.centre(k)];
+    pts.extend(scenario.agents.iter().filter_map(|a| a.track.state_at(t)).map(|s| s.pos));
+    let view = fit_extent(&grid, &inside, &pts, super::field::MARGIN);
+    let (w, h) = view_size(&view, 640.0);
+    let bar_w = 150u32;
+    let size = (w + 70 + bar_w + 520, (h + 70).max(420));
     let mut svg = String::new();
+    let mut pending = Vec::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        let (main, side) = root.split_horizontally(w + 70);
-        let inside = drivable_mask(&scenario.map, &grid);
-        let t = frames[k].t;
+        let (left, rest) = root.split_horizontally(w + 70);
+        let (main, _) = left.split_vertically(h + 70);
+        let (bars, side) = rest.split_horizontally(bar_w);
         let mut chart =
-            map_chart(&main, &extent, &format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name))?;
-        draw_heatmap(&mut chart, &grid, &layers.total, on_road_max(&layers.total, &inside))?;
-        draw_map(&mut chart, &scenario.map, &grid, &inside)?;
-        draw_agents(&mut chart, &scenario.agents, &[], t)?;
+            map_chart(&main, &view, &format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name))?;
+        let scales = draw_field(&mut chart, layers, &inside, &view, &mut pending)?;
+        draw_map(&mut chart, &scenario.map, &view)?;
+        draw_agents(&mut chart, &scenario.agents, &[], t, &view)?;
         let s = &trace.steps[k];
         let mut ego: Vec<(f64, f64)> = s.state.pose.corners(&trace.body).iter().map(|p| (p.x, p.y)).collect();
         ego.push(ego[0]);
@@ -70,7 +78,8 @@ pub fn render(
         ts.draw_series(DashedLineSeries::new(vec![(0.0, threshold), (t_end, threshold)], 6, 4, RED.stroke_width(1)))
             .map_err(pe)?;
         ts.configure_series_labels().border_style(BLACK).label_font(("sans-serif", 11)).draw().map_err(pe)?;
+        draw_colorbars(&bars, scales, &mut pending)?;
         root.present().map_err(pe)?;
     }
-    Ok(svg)
+    Ok(splice(&svg, &pending))
 }
