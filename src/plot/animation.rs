@@ -180,7 +180,16 @@ pub fn render(
     let cells = win.extent(grid);
     let (ix, iy) = ((cells.min.x - ext.min.x) * px, TOP + (ext.max.y - cells.max.y) * px);
     let (iw, ih) = ((cells.max.x - cells.min.x) * px, (cells.max.y - cells.min.y) * px);
-    let _ = write!(svg, r#"<svg x="0" y="{}" width="{}" height="{}" overflow="hidden">"#, f(TOP), f(mw), f(mh));
+    // The map is clipped with a clip path, not a nested <svg>: a nested <svg> would be a time
+    // container of its own, which players seeking the animation do not move.
+    let _ = write!(
+        svg,
+        r#"<defs><clipPath id="map-clip"><rect x="0" y="{}" width="{}" height="{}"/></clipPath></defs><g clip-path="url(#map-clip)"><g transform="translate(0,{})">"#,
+        f(TOP),
+        f(mw),
+        f(mh),
+        f(TOP)
+    );
     let inside = drivable_mask(&scenario.map, grid);
     let road: Raster =
         win.raster(grid, |c| if inside[c] { [92, 92, 100, 255] } else { [OFF_ROAD[0], OFF_ROAD[1], OFF_ROAD[2], 255] });
@@ -212,15 +221,12 @@ pub fn render(
         let el = el.replacen("/>", &format!(r#" opacity="{first}">{}</image>"#, visible_during(*k, next, n, dur)), 1);
         svg.push_str(&el);
     }
-    svg.push_str("</svg>");
+    svg.push_str("</g>");
     // World group: metres, y up.
     let _ = write!(
         svg,
-        r#"<svg x="0" y="{}" width="{}" height="{}" overflow="hidden"><g transform="translate(0,{}) scale({},{}) translate({},{})">"#,
-        f(TOP),
-        f(mw),
-        f(mh),
-        f(mh),
+        r#"<g transform="translate(0,{}) scale({},{}) translate({},{})">"#,
+        f(TOP + mh),
         f(px),
         f(-px),
         f(-ext.min.x),
@@ -262,7 +268,7 @@ pub fn render(
     let ego: Vec<Option<(Vec2, f64)>> =
         trace.steps.iter().map(|s| Some((s.state.pose.centre(&trace.body), s.state.pose.yaw))).collect();
     moving_box(&mut svg, &ego, (trace.footprint.length, trace.footprint.width), "#00ff8c", "ego", px, dur, "ego");
-    svg.push_str("</g></svg>");
+    svg.push_str("</g></g>");
     // The clock: one label per step, each visible during its own step.
     for (k, s) in trace.steps.iter().enumerate() {
         let _ = write!(

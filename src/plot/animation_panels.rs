@@ -37,11 +37,11 @@ pub fn legend(svg: &mut String, vmax: f64, width: f64) {
         let c = colormap((i as f64 + 0.5) / n as f64);
         bar.set(i, 0, [c.0, c.1, c.2, 255]);
     }
-    let (bx, bw) = (x, (width - x - 220.0).clamp(120.0, 320.0));
+    let (bx, bw) = (x, (width - x - 300.0).clamp(120.0, 320.0));
     svg.push_str(&bar.element(bx, 34.0, bw, 10.0, "legend-heat"));
     let _ = write!(
         svg,
-        r#"<text x="{}" y="58" fill="white" font-family="sans-serif" font-size="11">0</text><text x="{}" y="58" fill="white" font-family="sans-serif" font-size="11" text-anchor="end">{:.1}</text><text x="{}" y="44" fill="white" font-family="sans-serif" font-size="12">agents' risk of the current plan's field, MAF + VRF [-] (sqrt scale)</text>"#,
+        r#"<text x="{}" y="58" fill="white" font-family="sans-serif" font-size="11">0</text><text x="{}" y="58" fill="white" font-family="sans-serif" font-size="11" text-anchor="end">{:.1}</text><text x="{}" y="44" fill="white" font-family="sans-serif" font-size="12">agents' risk, MAF + VRF [-] (current plan's field)</text>"#,
         f(bx),
         f(bx + bw),
         vmax,

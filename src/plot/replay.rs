@@ -251,7 +251,8 @@ fn draw_legend(
     for (j, (t, c)) in samples.iter().enumerate() {
         let x = x0 + j as i32 * sw;
         area.draw(&Rectangle::new([(x, 30), (x + sw - 2, 48)], c.filled())).map_err(pe)?;
-        area.draw(&Text::new(format!("{t:.0}"), (x + 2, 52), ("sans-serif", 11).into_font())).map_err(pe)?;
+        let label = if interval < 1.0 { format!("{t:.1}") } else { format!("{t:.0}") };
+        area.draw(&Text::new(label, (x + 2, 52), ("sans-serif", 11).into_font())).map_err(pe)?;
     }
     area.draw(&Text::new("t [s]", (x0 + n * sw + 4, 34), ("sans-serif", 11).into_font())).map_err(pe)?;
     let grey = RGBColor(120, 120, 120);

@@ -7,6 +7,7 @@ mod commonroad;
 mod corpus;
 mod fields;
 mod inputs;
+mod pictures;
 mod plan;
 mod predict;
 mod reference;
