@@ -53,9 +53,7 @@ impl Map {
         self.lanes.is_empty() && self.drivable_extra.is_empty()
     }
 
-    /// The lane best matching a pose: within half its width (+ 0.5 m) of its centreline, heading
-    /// aligned. The distance is to the nearest centreline point, so a lane that only continues the
-    /// line of the one the pose is on (further ahead or behind) does not match.
+    /// The lane best matching a pose: inside its polygon (or nearest), heading aligned.
     pub fn match_lane(&self, p: Vec2, yaw: f64) -> Option<usize> {
         self.lanes
             .iter()
@@ -63,9 +61,8 @@ impl Map {
             .filter_map(|(i, l)| {
                 let pr = l.centerline.project(p);
                 let dyaw = wrap_angle(l.centerline.heading_at(pr.s) - yaw).abs();
-                let dist = (pr.foot - p).norm();
-                let inside = dist <= l.width / 2.0 + 0.5;
-                (inside && dyaw < 1.0).then_some((i, dist + 2.0 * dyaw))
+                let inside = pr.d.abs() <= l.width / 2.0 + 0.5;
+                (inside && dyaw < 1.0).then_some((i, pr.d.abs() + 2.0 * dyaw))
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(i, _)| i)

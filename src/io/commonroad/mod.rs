@@ -262,7 +262,7 @@ fn ego(
             // Off every lanelet or across it: the nearest lanelet whatever its heading.
             let nearest = (0..map.lanes.len())
                 .min_by(|&a, &b| {
-                    let d = |i: usize| (map.lanes[i].centerline.project(pos).foot - pos).norm();
+                    let d = |i: usize| map.lanes[i].centerline.project(pos).d.abs();
                     d(a).total_cmp(&d(b)).then(a.cmp(&b))
                 })
                 .ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?;
