@@ -5,6 +5,7 @@
 
 use std::fmt::Write;
 
+use super::animation_panels::f;
 use super::heat::{agents_risk, heat_rgba, OFF_ROAD};
 use super::raster::{Raster, Window};
 use super::{class_color, color_scale, drivable_mask};
@@ -14,10 +15,6 @@ use crate::geometry::{Aabb, Vec2};
 use crate::plan::Perception;
 use crate::scene::Scenario;
 use crate::sim::Trace;
-
-pub(super) fn f(v: f64) -> String {
-    format!("{v:.2}")
-}
 
 /// Height of the legend bar above the map and of the panels below it [px].
 const TOP: f64 = 64.0;

@@ -3,7 +3,6 @@
 
 use std::fmt::Write;
 
-use super::animation::f;
 use super::colormap;
 use super::raster::Raster;
 use crate::sim::Trace;
@@ -154,4 +153,9 @@ pub fn panels(svg: &mut String, trace: &Trace, y0: f64, width: f64, h: f64, dur:
     let half = width / 2.0;
     panel(svg, &t, &v, "speed", "m/s", "#5aa0ff", [0.0, y0, half, h], dur);
     panel(svg, &t, &a, "acceleration", "m/s²", "#ff9a50", [half, y0, half, h], dur);
+}
+
+/// A number with two decimals, as the animation's SVG attributes write them.
+pub(super) fn f(v: f64) -> String {
+    format!("{v:.2}")
 }
