@@ -250,6 +250,18 @@ fn shows_agent(shot: &Shot, at: (usize, usize), class: [u8; 3]) -> bool {
     })
 }
 
+/// Writes a screenshot for the docs: 5 bits per channel (invisible on these pictures), which
+/// halves the PNG.
+fn save_small(shot: &Shot, path: &Path) {
+    let rgb: Vec<u8> = shot.rgb.iter().map(|v| (v & 0xf8) | (v >> 5)).collect();
+    let mut enc =
+        png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(path).unwrap()), shot.w as u32, shot.h as u32);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::High);
+    enc.write_header().unwrap().write_image_data(&rgb).unwrap();
+}
+
 struct Case {
     name: &'static str,
     scenario: PathBuf,
@@ -390,7 +402,7 @@ fn every_picture_renders_in_a_browser_as_intended() {
             let docs = root().join("docs/pictures");
             std::fs::create_dir_all(&docs).unwrap();
             for (kind, png) in &shots {
-                std::fs::copy(png, docs.join(format!("{}-{kind}.png", case.name))).unwrap();
+                save_small(&decode(png), &docs.join(format!("{}-{kind}.png", case.name)));
             }
         }
     }
