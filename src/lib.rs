@@ -6,6 +6,7 @@
 //! - [`field`]: MAF, VRF, RPF and their composition, as values, gradients and grids.
 //! - [`plot`]: SVG pictures.
 
+pub mod bounds;
 pub mod config;
 pub mod error;
 pub mod field;

@@ -11,6 +11,9 @@ use super::tube::{Foot, Seg, Tube};
 /// Bucket size [m]: smaller buckets list fewer segments that do not reach the query (1.5 m: a
 /// tenth fewer instructions per planning cycle than 3 m, at four times the buckets).
 const BUCKET: f64 = 1.5;
+/// Most buckets: a field over a larger area (a map of many kilometres) gets larger buckets, so
+/// the index stays within a few tens of megabytes; the results do not depend on the size.
+const MAX_BUCKETS: f64 = 4e6;
 
 /// The segments reaching each bucket, in compressed rows.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,11 +46,13 @@ impl SegmentIndex {
                 first: vec![],
             };
         }
-        let nx = ((ext.max.x - ext.min.x) / BUCKET).ceil() as usize + 1;
-        let ny = ((ext.max.y - ext.min.y) / BUCKET).ceil() as usize + 1;
-        let buckets = Grid { x0: ext.min.x, y0: ext.min.y, resolution: BUCKET, nx, ny };
+        let (w, h) = (ext.max.x - ext.min.x, ext.max.y - ext.min.y);
+        let size = BUCKET.max(((w + BUCKET) * (h + BUCKET) / MAX_BUCKETS).sqrt());
+        let nx = (w / size).ceil() as usize + 1;
+        let ny = (h / size).ceil() as usize + 1;
+        let buckets = Grid { x0: ext.min.x, y0: ext.min.y, resolution: size, nx, ny };
         // A bucket meets a rectangle only if its centre lies within half a diagonal of it.
-        let half_diagonal = BUCKET * std::f64::consts::FRAC_1_SQRT_2;
+        let half_diagonal = size * std::f64::consts::FRAC_1_SQRT_2;
         let mut segs = Vec::new();
         let mut first = Vec::new();
         for t in tubes {
@@ -83,7 +88,7 @@ impl SegmentIndex {
     #[inline]
     pub fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, &Foot)) {
         let g = &self.buckets;
-        let (fx, fy) = ((p.x - g.x0) / BUCKET, (p.y - g.y0) / BUCKET);
+        let (fx, fy) = ((p.x - g.x0) / g.resolution, (p.y - g.y0) / g.resolution);
         if !(fx >= 0.0 && fy >= 0.0) || fx >= g.nx as f64 || fy >= g.ny as f64 {
             return;
         }

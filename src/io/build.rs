@@ -17,6 +17,7 @@ use crate::scene::{
 use crate::source::Source;
 
 pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputError> {
+    super::limits::check_scenario(&raw, src)?;
     positive(src, "dt", raw.dt)?;
     positive(src, "duration", raw.duration)?;
     if raw.duration < raw.dt {
@@ -196,6 +197,15 @@ pub(crate) fn goal_target(map: &Map, route: &[usize], goal: &Goal) -> usize {
     goal.states.iter().position(|g| goal_lanes(map, g).iter().any(|l| route.contains(l))).unwrap_or(0)
 }
 
+/// The ego's reference path is profiled every metre: it has a bounded length.
+fn route_length(src: &Source, path: &str, reference: &Polyline) -> Result<(), InputError> {
+    let (len, max) = (reference.length(), crate::bounds::MAX_ROUTE_LENGTH);
+    if len > max {
+        return Err(src.error(path, format!("expected a route of at most {} km, found {:.0} km", max / 1e3, len / 1e3)));
+    }
+    Ok(())
+}
+
 fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, InputError> {
     let f = |name: &str| format!("{path}.{name}");
     for (name, v) in [("length", e.length), ("width", e.width), ("wheelbase", e.wheelbase)] {
@@ -251,6 +261,7 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, Inp
         let end = target.map(|g| g.center()).unwrap_or(pos + heading(e.yaw) * 500.0);
         let reference =
             Polyline::new([pos, end]).ok_or_else(|| src.error(&f("goal"), "the goal is at the ego's position"))?;
+        route_length(src, &f("goal"), &reference)?;
         return Ok(ego(vec![], reference, 0, None));
     }
     let route = if let Some(ids) = &e.route {
@@ -291,6 +302,7 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, Inp
         }
     };
     let reference = route_reference(map, &route, pos);
+    route_length(src, &f("route"), &reference)?;
     let target = goal.as_ref().map_or(0, |g| goal_target(map, &route, g));
     let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, &g.states[target]));
     Ok(ego(route, reference, target, station))

@@ -4,6 +4,7 @@
 
 pub mod build;
 pub mod commonroad;
+pub mod limits;
 pub mod map;
 pub mod raw;
 pub mod scenario;

@@ -66,6 +66,18 @@ pub fn load_with(path: &Path, params: &CommonRoadParams) -> Result<(Scenario, Ve
     Ok((build(raw, &src)?, vec![]))
 }
 
+/// Parses and validates CommonRoad XML text (`file` names it in errors, `name` becomes the
+/// scenario's name); also returns the importer's notes.
+pub fn parse_commonroad(
+    file: &str,
+    name: &str,
+    text: &str,
+    params: &CommonRoadParams,
+) -> Result<(Scenario, Vec<String>), InputError> {
+    let import = crate::io::commonroad::parse(file, name, text, params)?;
+    Ok((build(import.raw, &Source::detached(file))?, import.notes))
+}
+
 /// A CommonRoad file as scenario TOML text, with the importer's notes as a header comment.
 pub fn commonroad_to_toml(path: &Path, params: &CommonRoadParams) -> Result<(String, Vec<String>), InputError> {
     let import = crate::io::commonroad::load(path, params)?;

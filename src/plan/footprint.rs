@@ -4,8 +4,6 @@
 
 use nalgebra::{Matrix3, Vector3};
 use parry2d_f64::math::Vector as PVec;
-use parry2d_f64::query::PointQuery;
-use parry2d_f64::shape::ConvexPolygon;
 
 use crate::config::FootprintAggregation;
 use crate::field::Field;
@@ -77,11 +75,11 @@ fn aggregate(vals: &[f64], grads: &[Vector3<f64>], agg: FootprintAggregation, sh
 
 impl Footprint {
     /// A rectangle `length` x `width` centred `center_offset` ahead of the rear axle, sampled on
-    /// an `n_long` x `n_lat` grid of points inside it (cell centres, tested with parry2d).
+    /// an `n_long` x `n_lat` grid of points inside it (cell centres). A degenerate rectangle (a
+    /// width near 0, which input validation rejects) keeps the samples on its midline.
     pub fn new(length: f64, width: f64, center_offset: f64, n_long: usize, n_lat: usize) -> Footprint {
         let (hl, hw) = (length / 2.0, width / 2.0);
-        let corners = [PVec::new(hl, -hw), PVec::new(hl, hw), PVec::new(-hl, hw), PVec::new(-hl, -hw)];
-        let polygon = ConvexPolygon::from_convex_hull(&corners).expect("a rectangle is convex");
+        let inside = |p: PVec| p.x.abs() <= hl && p.y.abs() <= hw;
         let mut samples = Vec::with_capacity(n_long * n_lat);
         for i in 0..n_long {
             for j in 0..n_lat {
@@ -89,7 +87,7 @@ impl Footprint {
                     -hl + length * (i as f64 + 0.5) / n_long as f64,
                     -hw + width * (j as f64 + 0.5) / n_lat as f64,
                 );
-                if polygon.contains_local_point(p) {
+                if inside(p) {
                     samples.push(v2(p.x + center_offset, p.y));
                 }
             }

@@ -24,6 +24,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::{Context, Mode, ModePoint};
+use crate::bounds as b;
 use crate::error::InputError;
 use crate::geometry::v2;
 use crate::scene::AgentState;
@@ -76,18 +77,16 @@ impl FilePredictions {
             message: e.to_string(),
         })?;
         let err = |field: String, msg: &str| InputError::new(file, field, msg);
-        if !(raw.dt > 0.0 && raw.dt.is_finite()) {
-            return Err(err("dt".into(), "expected a positive time step"));
-        }
-        if !raw.t0.is_finite() {
-            return Err(err("t0".into(), "expected a finite time"));
-        }
+        b::at(file, "dt", b::within(raw.dt, b::MIN_PREDICTION_DT, b::MAX_PREDICTION_DT, "a prediction step [s]"))?;
+        b::at(file, "t0", b::within(raw.t0, -b::MAX_TIME, b::MAX_TIME, "a time [s]"))?;
+        b::at(file, "agents", b::count(raw.agents.len(), b::MAX_ITEMS, "agents"))?;
         let mut agents = BTreeMap::new();
         for (id, a) in raw.agents {
             let base = format!("agents.{id}");
             if a.trajectories.is_empty() {
                 return Err(err(format!("{base}.trajectories"), "expected at least one mode"));
             }
+            b::at(file, format!("{base}.trajectories"), b::count(a.trajectories.len(), b::MAX_MODES, "modes"))?;
             if a.probabilities.len() != a.trajectories.len() {
                 return Err(err(format!("{base}.probabilities"), "expected one probability per trajectory"));
             }
@@ -106,6 +105,11 @@ impl FilePredictions {
                 }
                 if tr.iter().flatten().any(|c| !c.is_finite()) {
                     return Err(err(format!("{base}.trajectories[{k}]"), "expected finite coordinates"));
+                }
+                b::at(file, format!("{base}.trajectories[{k}]"), b::count(tr.len(), b::MAX_MODE_STEPS, "steps"))?;
+                for (j, p) in tr.iter().enumerate() {
+                    let at = format!("{base}.trajectories[{k}][{j}]");
+                    b::at(file, at, b::coordinate(p[0]).and(b::coordinate(p[1])))?;
                 }
             }
             if let Some(sc) = &a.scales {

@@ -7,6 +7,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use crate::bounds as b;
 use crate::error::InputError;
 use crate::geometry::v2;
 
@@ -38,20 +39,25 @@ pub fn load_state_file(path: &Path) -> Result<States, InputError> {
 pub fn parse_state_file(file: &str, name: &str, text: &str) -> Result<States, InputError> {
     let raw: BTreeMap<String, BTreeMap<String, serde_json::Value>> =
         serde_json::from_str(text).map_err(|e| json_error(file, e))?;
+    b::at(file, String::new(), b::count(raw.len(), b::MAX_FRAMES, "frames"))?;
     let mut frames = Vec::with_capacity(raw.len());
     for (fk, actors) in raw {
         let frame: i64 =
             fk.parse().map_err(|_| InputError::new(file, fk.clone(), "expected an integer frame number as the key"))?;
+        b::at(file, fk.clone(), b::within(frame as f64, 0.0, b::MAX_FRAME as f64, "a frame number").map(|_| ()))?;
+        b::at(file, fk.clone(), b::count(actors.len(), b::MAX_ITEMS, "actors"))?;
         let mut list = Vec::with_capacity(actors.len());
         for (id, v) in actors {
             let pos = v.as_array().filter(|a| a.len() == 2).and_then(|a| Some((a[0].as_f64()?, a[1].as_f64()?)));
             match pos {
-                Some((u, fwd)) if u.is_finite() && fwd.is_finite() => list.push((id, v2(fwd, -u))),
+                Some((u, fwd)) if b::coordinate(u).is_ok() && b::coordinate(fwd).is_ok() => {
+                    list.push((id, v2(fwd, -u)))
+                }
                 _ => {
                     return Err(InputError::new(
                         file,
                         format!("{fk}.{id}"),
-                        "expected a position [u, v] of two finite numbers",
+                        "expected a position [u, v] of two numbers within 100 km of the ego",
                     ))
                 }
             }
@@ -95,6 +101,6 @@ mod tests {
         let e = parse_state_file("s.json", "s", r#"{"x": {}}"#).unwrap_err();
         assert_eq!(e.field, "x");
         let e = parse_state_file("s.json", "s", r#"{"1": {"a": [1.0, "z"]}}"#).unwrap_err();
-        assert!(e.to_string().contains("two finite numbers"));
+        assert!(e.to_string().contains("two numbers within 100 km"));
     }
 }

@@ -84,12 +84,15 @@ impl Visibility {
                 origin + dir * t
             })
             .collect();
-        let convex = (shape == Shape::Convex)
+        let exact = Polygon::new(endpoints.clone());
+        // An origin inside an occluder (the ego overlapping an agent) sees nothing: the rays stop
+        // at once and their ends enclose no area, which parry cannot take the hull of.
+        let convex = (shape == Shape::Convex && exact.area() > 1e-3)
             .then(|| {
                 ConvexPolygon::from_convex_hull(&endpoints.iter().map(|p| PVec::new(p.x, p.y)).collect::<Vec<_>>())
             })
             .flatten();
-        Visibility { exact: Polygon::new(endpoints.clone()), endpoints, shape, convex }
+        Visibility { exact, endpoints, shape, convex }
     }
 
     /// Whether a point is visible.

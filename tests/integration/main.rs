@@ -6,6 +6,7 @@ mod common;
 mod commonroad;
 mod corpus;
 mod fields;
+mod fuzz_regressions;
 mod inputs;
 mod plan;
 mod predict;

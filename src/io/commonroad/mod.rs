@@ -133,6 +133,7 @@ fn scenario(x: &Xml, name: &str, params: &CommonRoadParams) -> Res<Import> {
         blocked: obs.areas.iter().map(|pts| RawPolygon { points: pts.clone() }).collect(),
     };
     let src = Source::detached(x.file);
+    crate::io::limits::check_map(&map_raw, &src)?;
     let map = build_map(&map_raw, &src)?;
     let vehicle = params.vehicle();
     let mut agents = obs.agents;
