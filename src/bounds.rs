@@ -7,6 +7,19 @@
 //! The bounds are generous for real data (the largest shared CommonRoad map spans 13 km, the
 //! fastest recorded vehicle drives 40 m/s) and tight enough that the work they allow is bounded.
 
+/// Largest TOML or JSON input read as a whole [bytes] (the shipped files are below 100 kB; a
+/// parsed tree takes tens of times its text).
+pub const MAX_TEXT_BYTES: usize = 16 << 20;
+
+/// A text of at most [`MAX_TEXT_BYTES`].
+pub fn text_size(text: &str) -> Result<(), String> {
+    if text.len() <= MAX_TEXT_BYTES {
+        Ok(())
+    } else {
+        Err(format!("file of {} bytes: expected at most {MAX_TEXT_BYTES}", text.len()))
+    }
+}
+
 /// A scene lies within this distance of its origin on both axes [m]: at most 200 km across.
 pub const MAX_COORDINATE: f64 = 100_000.0;
 /// Longest ego route (its reference path) [m]: the planner profiles it every metre.

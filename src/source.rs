@@ -24,6 +24,7 @@ pub struct Source {
 impl Source {
     /// Parses `text` (read from `file`) into `T`, rejecting NaN and infinite numbers.
     pub fn parse<T: DeserializeOwned>(file: &str, text: &str) -> Result<(T, Source), InputError> {
+        crate::bounds::at(file, "", crate::bounds::text_size(text))?;
         let mut line_starts = vec![0];
         line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
         let mut source = Source { file: file.to_string(), line_starts, spans: BTreeMap::new() };

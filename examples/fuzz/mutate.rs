@@ -223,6 +223,11 @@ pub fn mutate(rng: &mut Rng, text: &[u8], other: &[u8], syntax: Syntax) -> Vec<u
     }
     for _ in 0..1 + rng.below(4) {
         mutate_once(rng, &mut out, other, syntax);
+        // Past the readers' size limits (16 MB) further growth only slows the loop down.
+        if out.len() > 20 << 20 {
+            out.truncate(20 << 20);
+            break;
+        }
     }
     out
 }

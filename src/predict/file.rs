@@ -70,6 +70,7 @@ impl FilePredictions {
     }
 
     pub fn parse(file: &str, text: &str) -> Result<Self, InputError> {
+        b::at(file, "", b::text_size(text))?;
         let raw: RawFile = serde_json::from_str(text).map_err(|e| InputError {
             file: file.to_string(),
             position: Some((e.line(), e.column())),

@@ -37,6 +37,7 @@ pub fn load_state_file(path: &Path) -> Result<States, InputError> {
 
 /// Parses state-file text; a malformed frame is an error naming the frame and actor.
 pub fn parse_state_file(file: &str, name: &str, text: &str) -> Result<States, InputError> {
+    b::at(file, "", b::text_size(text))?;
     let raw: BTreeMap<String, BTreeMap<String, serde_json::Value>> =
         serde_json::from_str(text).map_err(|e| json_error(file, e))?;
     b::at(file, String::new(), b::count(raw.len(), b::MAX_FRAMES, "frames"))?;

@@ -96,3 +96,16 @@ fn the_ego_starting_inside_an_agent_is_a_collision_at_the_start() {
     let (code, _, err) = planner(&["--scenario", f, "--out", &out]);
     assert_eq!(code, 0, "{err}");
 }
+
+#[test]
+fn oversized_text_inputs_are_rejected_before_parsing() {
+    // A scenario whose lines were duplicated into tens of megabytes made the TOML parser
+    // allocate gigabytes (an abort under a memory limit).
+    let big = format!("name = \"x\"\n{}", "# padding\n".repeat(2 << 20));
+    let e = planner::io::scenario::parse("big.toml", &big).unwrap_err();
+    assert!(e.to_string().starts_with("big.toml: file of") && e.to_string().contains("at most"), "{e}");
+    let e = planner::predict::FilePredictions::parse("big.json", &big).unwrap_err();
+    assert!(e.to_string().contains("at most"), "{e}");
+    let e = planner::risk::riskbench::parse_state_file("big.json", "big", &big).unwrap_err();
+    assert!(e.to_string().contains("at most"), "{e}");
+}
