@@ -77,11 +77,19 @@ fn aggregate(vals: &[f64], grads: &[Vector3<f64>], agg: FootprintAggregation, sh
 
 impl Footprint {
     /// A rectangle `length` x `width` centred `center_offset` ahead of the rear axle, sampled on
-    /// an `n_long` x `n_lat` grid of points inside it (cell centres, tested with parry2d).
+    /// an `n_long` x `n_lat` grid of points inside it (cell centres, tested against the parry2d
+    /// polygon). A degenerate rectangle (a side under 2 mm, which input validation rejects) gets
+    /// no polygon and keeps every grid point.
     pub fn new(length: f64, width: f64, center_offset: f64, n_long: usize, n_lat: usize) -> Footprint {
         let (hl, hw) = (length / 2.0, width / 2.0);
         let corners = [PVec::new(hl, -hw), PVec::new(hl, hw), PVec::new(-hl, hw), PVec::new(-hl, -hw)];
-        let polygon = ConvexPolygon::from_convex_hull(&corners).expect("a rectangle is convex");
+        // parry's hull panics on a (nearly) flat point set, so a degenerate box gets none.
+        let sized = hl.min(hw) >= 1e-3;
+        let polygon = sized.then(|| ConvexPolygon::from_convex_hull(&corners)).flatten();
+        let inside = |p: PVec| match &polygon {
+            Some(poly) => poly.contains_local_point(p),
+            None => true,
+        };
         let mut samples = Vec::with_capacity(n_long * n_lat);
         for i in 0..n_long {
             for j in 0..n_lat {
@@ -89,7 +97,7 @@ impl Footprint {
                     -hl + length * (i as f64 + 0.5) / n_long as f64,
                     -hw + width * (j as f64 + 0.5) / n_lat as f64,
                 );
-                if polygon.contains_local_point(p) {
+                if inside(p) {
                     samples.push(v2(p.x + center_offset, p.y));
                 }
             }
