@@ -53,18 +53,28 @@ impl Map {
         self.lanes.is_empty() && self.drivable_extra.is_empty()
     }
 
-    /// The lane best matching a pose: inside its polygon (or nearest), heading aligned.
+    /// The lane best matching a pose (the first of [`Map::matching_lanes`]).
     pub fn match_lane(&self, p: Vec2, yaw: f64) -> Option<usize> {
-        self.lanes
+        self.matching_lanes(p, yaw).first().copied()
+    }
+
+    /// The lanes a pose lies on, best first: within half the lane's width (+ 0.5 m) of its
+    /// centreline and heading within 1 rad of it, ranked by distance + 2 m/rad x heading error.
+    /// The distance is to the nearest centreline point, so a lane that only continues the line
+    /// of the one the pose is on (further ahead or behind) does not match. Ties keep lane order.
+    pub fn matching_lanes(&self, p: Vec2, yaw: f64) -> Vec<usize> {
+        let mut ranked: Vec<(usize, f64)> = self
+            .lanes
             .iter()
             .enumerate()
             .filter_map(|(i, l)| {
                 let pr = l.centerline.project(p);
                 let dyaw = wrap_angle(l.centerline.heading_at(pr.s) - yaw).abs();
-                let inside = pr.d.abs() <= l.width / 2.0 + 0.5;
-                (inside && dyaw < 1.0).then_some((i, pr.d.abs() + 2.0 * dyaw))
+                let dist = (pr.foot - p).norm();
+                (dist <= l.width / 2.0 + 0.5 && dyaw < 1.0).then_some((i, dist + 2.0 * dyaw))
             })
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(i, _)| i)
+            .collect();
+        ranked.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        ranked.into_iter().map(|(i, _)| i).collect()
     }
 }

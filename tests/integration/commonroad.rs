@@ -120,6 +120,19 @@ fn imported_toml_loads_to_the_same_scenario() {
 }
 
 #[test]
+fn the_route_starts_on_the_lanelet_under_the_initial_state() {
+    // ZAM_Intersection-1_1: the ego starts on lanelet 16, which continues through the
+    // intersection (14) into the goal lanelet 7 on the same line. Lane matching once measured the
+    // offset from 7's centreline extended backwards (0.25 m) and routed from 7, 30 m ahead.
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/ZAM_Intersection-1_1_T-1.xml");
+    let s = scenario::load(&f).unwrap();
+    let ids: Vec<&str> = s.ego.route.iter().map(|&i| s.map.lanes[i].id.as_str()).collect();
+    assert_eq!(ids[..3], ["16", "14", "7"], "{ids:?}");
+    let start = s.ego.start.pose.centre(&s.ego.body);
+    assert!(s.ego.reference.project(start).d.abs() < 0.5, "the reference passes under the start");
+}
+
+#[test]
 fn vehicle_type_sets_the_ego() {
     let f = shipped_one("USA_US101-5_1_T-1");
     let (s, _) = scenario::load_with(&f, &CommonRoadParams { vehicle_type: 3, ..Default::default() }).unwrap();

@@ -257,39 +257,47 @@ fn ego(
     let goal = crate::io::build::build_goal(&raw, "ego", map, &src)?;
     let pos = v2(raw.x, raw.y);
     let tag = format!("planning problem {}", p.id);
-    let start = match map.match_lane(pos, raw.yaw) {
-        Some(l) => l,
-        None => {
-            // Off every lanelet or across it: the nearest lanelet whatever its heading.
-            let nearest = (0..map.lanes.len())
-                .min_by(|&a, &b| {
-                    let d = |i: usize| map.lanes[i].centerline.project(pos).d.abs();
-                    d(a).total_cmp(&d(b)).then(a.cmp(&b))
-                })
-                .ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?;
-            notes.push(format!(
-                "{tag}: the initial state is on no lanelet aligned with its heading; routed from the nearest, {}",
-                map.lanes[nearest].id
-            ));
-            nearest
-        }
-    };
+    // Every lanelet under the initial state, best matching first (overlapping lanelets of an
+    // intersection or a lane's fork all hold the start): the first from which a lane route reaches
+    // the goal is the start lane.
+    let mut candidates = map.matching_lanes(pos, raw.yaw);
+    if candidates.is_empty() {
+        // Off every lanelet or across it: the nearest lanelet whatever its heading.
+        let nearest = (0..map.lanes.len())
+            .min_by(|&a, &b| {
+                let d = |i: usize| (map.lanes[i].centerline.project(pos).foot - pos).norm();
+                d(a).total_cmp(&d(b)).then(a.cmp(&b))
+            })
+            .ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?;
+        notes.push(format!(
+            "{tag}: the initial state is on no lanelet aligned with its heading; routed from the nearest, {}",
+            map.lanes[nearest].id
+        ));
+        candidates.push(nearest);
+    }
     let placed = goal.as_ref().filter(|g| g.states.iter().any(|s| !s.shapes.is_empty()));
-    let route = match placed {
-        Some(g) => extended(
-            map,
-            route_to_goal(map, start, g).unwrap_or_else(|| {
+    let (start, route) = match placed {
+        Some(g) => {
+            let routed = candidates.iter().find_map(|&c| route_to_goal(map, c, g).map(|r| (c, r)));
+            let (start, route) = routed.unwrap_or_else(|| {
+                let start = candidates[0];
                 let target = g.states.iter().find(|s| !s.shapes.is_empty()).map(|s| s.center()).unwrap_or(pos);
                 let r = route_towards(map, start, target);
                 notes.push(format!(
                     "{tag}: no lane route reaches the goal; the route goes towards it, to lane {}",
                     r.last().map_or("?", |&i| map.lanes[i].id.as_str())
                 ));
-                r
-            }),
-            ROUTE_BEYOND_GOAL,
-        ),
-        None => straightest(map, start, 300.0),
+                (start, r)
+            });
+            if start != candidates[0] {
+                notes.push(format!(
+                    "{tag}: routed from lanelet {} (also under the start), the best matching {} does not lead to the goal",
+                    map.lanes[start].id, map.lanes[candidates[0]].id
+                ));
+            }
+            (start, extended(map, route, ROUTE_BEYOND_GOAL))
+        }
+        None => (candidates[0], straightest(map, candidates[0], 300.0)),
     };
     let reference = route_reference(map, &route, pos);
     let limit = limits.get(&map.lanes[start].id).copied();
