@@ -24,9 +24,12 @@ pub fn text_size(text: &str) -> Result<(), String> {
 pub const MAX_COORDINATE: f64 = 100_000.0;
 /// Longest ego route (its reference path) [m]: the planner profiles it every metre.
 pub const MAX_ROUTE_LENGTH: f64 = 100_000.0;
-/// Smallest and largest length or width of a vehicle or road user [m].
+/// Smallest length or width of an obstacle [m], and the largest of a vehicle (the ego) [m].
 pub const MIN_SIZE: f64 = 0.05;
 pub const MAX_SIZE: f64 = 50.0;
+/// Largest length or width of any obstacle [m]: a static one may be a building, a train or a
+/// stretch of road boundary (the corpus has 51 to 70 m boxes).
+pub const MAX_OBSTACLE_SIZE: f64 = 2_000.0;
 /// Smallest ego width and length [m]: the footprint's sample grid needs an area.
 pub const MIN_EGO_SIZE: f64 = 0.3;
 /// Widest lane [m].

@@ -6,8 +6,8 @@
 //!
 //! The supervisor runs `J` worker processes (this program with `--worker`) under a memory limit.
 //! A worker announces each iteration on stdout before running it and catches panics; the
-//! supervisor notices aborts (the worker dies) and hangs (an iteration over `--limit` seconds,
-//! default 5: the worker is killed), regenerates the input from the seed and the iteration number,
+//! supervisor notices aborts (the worker dies) and hangs (an iteration computing for over
+//! `--limit` seconds of CPU time, default 5, or blocked for 20 times that: the worker is killed), regenerates the input from the seed and the iteration number,
 //! writes it to the crash folder and restarts the worker after it. Exit code 1 when anything was
 //! found.
 
@@ -144,8 +144,8 @@ enum Event {
 
 struct Slot {
     child: Child,
-    /// The iteration running and since when.
-    current: Option<(u64, Instant)>,
+    /// The iteration running, since when, and the worker's CPU time then.
+    current: Option<(u64, Instant, f64)>,
     last: u64,
 }
 
@@ -185,6 +185,30 @@ fn spawn(a: &Args, start: u64, k: usize, tx: &mpsc::Sender<Event>) -> Child {
     child
 }
 
+/// The CPU time a worker has used so far [s] (user + system, from /proc on Linux); NaN elsewhere.
+fn cpu_seconds(child: &Child) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{}/stat", child.id())).unwrap_or_default();
+    // Fields after the command name (which may hold spaces, in parentheses): utime is the 12th
+    // and stime the 13th of them, in clock ticks (100 per second on Linux).
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<f64> = rest.split_whitespace().map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+    match (f.get(11), f.get(12)) {
+        (Some(u), Some(s)) => (u + s) / 100.0,
+        _ => f64::NAN,
+    }
+}
+
+/// The time an iteration has taken: the worker's CPU time since it started where the system
+/// reports it, else the wall time.
+fn spent(child: &Child, since: Instant, cpu_then: f64) -> f64 {
+    let busy = cpu_seconds(child) - cpu_then;
+    if busy.is_finite() {
+        busy
+    } else {
+        since.elapsed().as_secs_f64()
+    }
+}
+
 /// Writes a finding's input and what happened; returns the file written.
 fn record(a: &Args, corpus: &Corpus, i: u64, what: &str, message: &str) -> PathBuf {
     let (kind, name, text, _) = corpus.input(a.seed, i);
@@ -219,12 +243,12 @@ fn supervise(a: &Args, corpus: &Corpus) -> i32 {
     while started.elapsed() < deadline {
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(Event::Start(k, i)) => {
-                slots[k].current = Some((i, Instant::now()));
+                slots[k].current = Some((i, Instant::now(), cpu_seconds(&slots[k].child)));
                 slots[k].last = i;
             }
             Ok(Event::Done(k, rest)) => {
-                if let Some((_, t)) = slots[k].current.take() {
-                    slowest = slowest.max(t.elapsed().as_secs_f64());
+                if let Some((_, t, cpu)) = slots[k].current.take() {
+                    slowest = slowest.max(spent(&slots[k].child, t, cpu));
                 }
                 let (kind, stages) = rest.split_once(' ').unwrap_or((&rest, ""));
                 let kind = Kind::ALL.into_iter().find(|x| x.name() == kind).map_or("?", |x| x.name());
@@ -241,7 +265,7 @@ fn supervise(a: &Args, corpus: &Corpus) -> i32 {
                 // Died in the middle of an iteration: an abort (stack overflow, allocation failure).
                 let _ = slots[k].child.wait();
                 let next = slots[k].last + a.jobs;
-                if let Some((i, _)) = slots[k].current.take() {
+                if let Some((i, _, _)) = slots[k].current.take() {
                     aborts += 1;
                     record(a, corpus, i, "abort", "the process died");
                 }
@@ -250,10 +274,15 @@ fn supervise(a: &Args, corpus: &Corpus) -> i32 {
             Err(_) => {}
         }
         for slot in &mut slots {
-            if let Some((i, t)) = slot.current {
-                if t.elapsed().as_secs_f64() > a.limit {
+            if let Some((i, t, cpu)) = slot.current {
+                // A hang is an input that computes for longer than the limit; a worker starved of
+                // the CPU by other jobs on the machine is not hanging (but one blocked for 20
+                // limits is).
+                let (busy, waited) = (spent(&slot.child, t, cpu), t.elapsed().as_secs_f64());
+                if busy > a.limit || waited > 20.0 * a.limit {
                     hangs += 1;
-                    record(a, corpus, i, "hang", &format!("still running after {} s", a.limit));
+                    let what = format!("still running after {busy:.1} s of CPU ({waited:.1} s)");
+                    record(a, corpus, i, "hang", &what);
                     // Its reader thread reports an Exit, which restarts it after the hang.
                     slot.current = None;
                     slot.last = i;

@@ -91,7 +91,7 @@ fn state(s: &RawState, path: &str, src: &Source) -> Res {
 fn agent(a: &RawAgent, path: &str, src: &Source, total: &mut usize) -> Res {
     for (name, v) in [("length", a.length), ("width", a.width)] {
         if let Some(v) = v.filter(|v| *v > 0.0) {
-            at(src, &format!("{path}.{name}"), within(v, b::MIN_SIZE, b::MAX_SIZE, "a size [m]"))?;
+            at(src, &format!("{path}.{name}"), within(v, b::MIN_SIZE, b::MAX_OBSTACLE_SIZE, "an obstacle size [m]"))?;
         }
     }
     at(src, &format!("{path}.track"), count(a.track.len(), b::MAX_POINTS, "states"))?;
