@@ -18,7 +18,7 @@ pub use check::Check;
 pub use commonroad::{CommonRoadParams, VehicleType};
 pub use field::{Ablation, FieldParams, MafParams, PerClass, RpfParams, SpeedUnit, VrfParams, VrfShape};
 pub use grid::GridParams;
-pub use plan::{FootprintAggregation, PlanParams};
+pub use plan::{CorridorPoints, FootprintAggregation, PlanParams};
 pub use prediction::{PredictionParams, PredictorKind};
 pub use risk::{Attenuation, McValue, RelativeMotion, RiskParams, ScoreVariant, Tracker, VisibilityShape};
 pub use vehicle::VehicleParams;

@@ -15,6 +15,18 @@ pub enum FootprintAggregation {
     Average,
 }
 
+/// Which points of the footprint the drivable corridor keeps inside the road.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CorridorPoints {
+    /// The four corners, each against the drivable extents at its own station along the route
+    /// (what CommonRoad's road-boundary check tests: the whole box).
+    Corners,
+    /// The footprint centre, half the width inside the extents at its station (the corners
+    /// leave the road at a heading error, in curves and where the road narrows).
+    Centre,
+}
+
 /// The risk-aware MPC.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -86,8 +98,10 @@ pub struct PlanParams {
     pub footprint_aggregation: FootprintAggregation,
     /// Sharpness of the smooth max [1/risk]. Default 0.5 (within ln(samples)/0.5 = 5.4 of the max).
     pub smooth_max_sharpness: f64,
-    /// Margin kept from the drivable-area edge by the footprint centre's corridor, beyond half the
-    /// width [m]. Default 0.4 (covers the corners at heading errors up to about 10 degrees).
+    /// The footprint points the corridor keeps on the road. Default corners.
+    pub corridor_points: CorridorPoints,
+    /// Margin kept from the drivable-area edge by those points [m] (with `centre`, beyond half
+    /// the width). Default 0.2 (the corners' linearisation error over one step).
     pub road_margin: f64,
     /// Initial trust-region radius on acceleration [m/s^2]. Default 3.0.
     pub trust_accel: f64,
@@ -161,7 +175,8 @@ impl Default for PlanParams {
             footprint_samples_lat: 3,
             footprint_aggregation: FootprintAggregation::SmoothMax,
             smooth_max_sharpness: 0.5,
-            road_margin: 0.4,
+            corridor_points: CorridorPoints::Corners,
+            road_margin: 0.2,
             trust_accel: 3.0,
             trust_steer_rate: 0.4,
             trust_accept: 0.1,

@@ -7,7 +7,7 @@ use super::footprint::{Footprint, FootprintRisk};
 use super::model::{Bicycle, Input, State, STEER, V, YAW};
 use super::obstacles::{cover, Obstacles};
 use super::profile::{RoutePoint, RouteProfile};
-use crate::config::{PlanParams, VehicleParams};
+use crate::config::{CorridorPoints, PlanParams, VehicleParams};
 use crate::field::Field;
 use crate::geometry::{heading, wrap_angle, Vec2};
 
@@ -61,9 +61,9 @@ pub struct StepData {
     pub e_grad: Vector3<f64>,
     /// Gradient of the centre's station along the route in (x, y, yaw).
     pub s_grad: Vector3<f64>,
-    /// Allowed lateral offsets of the centre and their slopes along the route.
-    pub e_lo: (f64, f64),
-    pub e_hi: (f64, f64),
+    /// The corridor's two rows, left edge then right edge: the worst point's violation (`<= 0`
+    /// inside) and its gradient in (x, y, yaw).
+    pub corridor: [(f64, Vector3<f64>); 2],
     /// Reference heading (unwrapped to the state's yaw), speed and the speed's slope along the route.
     pub yaw_ref: f64,
     pub v_ref: (f64, f64),
@@ -143,13 +143,7 @@ impl Problem<'_> {
         } else {
             Vector3::zeros()
         };
-        let ((left, dl), (right, dr)) = self.profile.extents_slope(rp.s);
-        let half = self.footprint.width / 2.0 + p.road_margin;
-        let (mut e_lo, mut e_hi) = ((right + half, dr), (left - half, dl));
-        if e_lo.0 > e_hi.0 {
-            let mid = ((e_lo.0 + e_hi.0) / 2.0, (e_lo.1 + e_hi.1) / 2.0);
-            (e_lo, e_hi) = (mid, mid);
-        }
+        let corridor = self.corridor(x, e, e_grad, rp.s, s_grad);
         let yaw_ref = x[YAW] + wrap_angle(rp.heading - x[YAW]);
         let (keep_out, intrusion) = self.keep_out(k, x);
         StepData {
@@ -159,13 +153,65 @@ impl Problem<'_> {
             e,
             e_grad,
             s_grad,
-            e_lo,
-            e_hi,
+            corridor,
             yaw_ref,
             v_ref: self.v_ref(rp.s),
             steer_bound: self.steer_bound(x[V]),
             keep_out,
             intrusion,
+        }
+    }
+
+    /// The corridor rows at state `x` (see [`StepData::corridor`]); `e`, `e_grad`, `s`, `s_grad`
+    /// are the footprint centre's lateral offset and station with their gradients.
+    fn corridor(
+        &self,
+        x: &State,
+        e: f64,
+        e_grad: Vector3<f64>,
+        s: f64,
+        s_grad: Vector3<f64>,
+    ) -> [(f64, Vector3<f64>); 2] {
+        let m = self.params.road_margin;
+        match self.params.corridor_points {
+            CorridorPoints::Centre => {
+                let ((left, dl), (right, dr)) = self.profile.extents_slope(s);
+                let half = self.footprint.width / 2.0 + m;
+                let (mut lo, mut hi) = ((right + half, dr), (left - half, dl));
+                // A corridor narrower than the ego: both bounds meet in its middle.
+                if lo.0 > hi.0 {
+                    let mid = ((lo.0 + hi.0) / 2.0, (lo.1 + hi.1) / 2.0);
+                    (lo, hi) = (mid, mid);
+                }
+                [(e - hi.0, e_grad - s_grad * hi.1), (lo.0 - e, s_grad * lo.1 - e_grad)]
+            }
+            CorridorPoints::Corners => {
+                let (hl, hw, off) =
+                    (self.footprint.length / 2.0, self.footprint.width / 2.0, self.footprint.center_offset);
+                let (c, sn) = (x[YAW].cos(), x[YAW].sin());
+                let mut worst = [(f64::NEG_INFINITY, Vector3::zeros()); 2];
+                for (lx, ly) in [(off + hl, hw), (off + hl, -hw), (off - hl, hw), (off - hl, -hw)] {
+                    let q = Vec2::new(x[0] + c * lx - sn * ly, x[1] + sn * lx + c * ly);
+                    let dq_dyaw = Vec2::new(-sn * lx - c * ly, c * lx - sn * ly);
+                    let rq = self.profile.project(q);
+                    let eq = rq.normal.dot(&(q - rq.point));
+                    let eg = Vector3::new(rq.normal.x, rq.normal.y, rq.normal.dot(&dq_dyaw));
+                    let sg = if rq.interior {
+                        Vector3::new(rq.tangent.x, rq.tangent.y, rq.tangent.dot(&dq_dyaw))
+                    } else {
+                        Vector3::zeros()
+                    };
+                    // e - (left(s) - margin) <= 0 and (right(s) + margin) - e <= 0.
+                    let ((left, dl), (right, dr)) = self.profile.extents_slope(rq.s);
+                    let rows = [(eq - (left - m), eg - sg * dl), ((right + m) - eq, sg * dr - eg)];
+                    for (w, r) in worst.iter_mut().zip(rows) {
+                        if r.0 > w.0 {
+                            *w = r;
+                        }
+                    }
+                }
+                worst
+            }
         }
     }
 

@@ -305,16 +305,11 @@ pub fn rows(p: &Problem, kind: SlackKind, x: &State, d: &StepData) -> [Row; 2] {
             (down[STEER], down[V]) = (-1.0, -db);
             [Row { value: x[STEER] - b, grad: up }, Row { value: -x[STEER] - b, grad: down }]
         }
-        SlackKind::Corridor => {
-            // e - e_hi(s) <= 0 and e_lo(s) - e <= 0, s the centre's station.
-            let (eg, sg) = (d.e_grad, d.s_grad);
-            let (mut up, mut down) = (g, g);
-            for i in 0..3 {
-                up[i] = eg[i] - d.e_hi.1 * sg[i];
-                down[i] = d.e_lo.1 * sg[i] - eg[i];
-            }
-            [Row { value: d.e - d.e_hi.0, grad: up }, Row { value: d.e_lo.0 - d.e, grad: down }]
-        }
+        SlackKind::Corridor => d.corridor.map(|(value, gr)| {
+            let mut grad = g;
+            grad[..3].copy_from_slice(gr.as_slice());
+            Row { value, grad }
+        }),
         SlackKind::RiskBudget => {
             let ra = &d.risk.agents;
             (g[X], g[Y], g[YAW]) = (ra.grad[0], ra.grad[1], ra.grad[2]);

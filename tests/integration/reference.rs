@@ -10,13 +10,15 @@ use std::process::Command;
 use crate::common::{path_str, root};
 
 /// The problem the dump describes entirely: the field of the planning instant for every step,
-/// no risk budget and no keep-out constraints (their penalties 0), a grid that covers any plan.
+/// no risk budget and no keep-out constraints (their penalties 0), a grid that covers any plan,
+/// and the corridor on the footprint centre (the CasADi model's).
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
 size_y = 240.0
 [plan]
 time_indexed_field = false
+corridor_points = "centre"
 risk_slack_linear = 0.0
 risk_slack_quadratic = 0.0
 collision_slack_linear = 0.0
