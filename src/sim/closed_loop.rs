@@ -189,8 +189,11 @@ impl<'a> ClosedLoop<'a> {
         if at_goal && self.trace.goal_reached.is_none() {
             self.trace.goal_reached = Some(t);
         }
-        // The run ends at the goal or at the end of the scenario.
-        let last = self.step >= self.n_steps || at_goal;
+        // The run ends at the goal or at the end of the scenario, but not at its first state: a
+        // trajectory has at least one transition (CommonRoad's feasibility check needs one, also
+        // from a start inside the goal or at the scenario's last step).
+        let first = self.trace.steps.is_empty();
+        let last = !first && (self.step >= self.n_steps || at_goal);
         let mut log = StepLog {
             t,
             state,

@@ -80,7 +80,8 @@ fn the_ego_starting_in_its_goal_is_done_at_once() {
     assert!(stdout.contains("goal yes at 0.0 s"), "{stdout}");
     let (code, stdout, err) = planner(&["risk", "--scenario", "tests/fuzz/valid/ego_in_goal.toml", "--out", &out]);
     assert_eq!(code, 0, "{err}");
-    assert!(stdout.contains("1 frames"), "{stdout}");
+    // The trajectory still has one transition (two frames).
+    assert!(stdout.contains("2 frames"), "{stdout}");
 }
 
 #[test]
