@@ -59,10 +59,11 @@ pub struct PlanParams {
     pub slack_linear: f64,
     /// Quadratic penalty on the speed and steering slack [per unit^2]. Default 50.
     pub slack_quadratic: f64,
-    /// Linear penalty on leaving the drivable corridor [per m]. Default 5000 (staying on the road
-    /// outweighs any risk the budget can price).
+    /// Linear penalty on leaving the drivable corridor [per m]. Default 1e5 (staying on the road
+    /// outweighs any risk, the risk budget and the keep-out: a driver brakes before leaving the
+    /// road; at 5000 their penalties pushed the ego off the road in 9 of the 126 corpus files).
     pub road_slack_linear: f64,
-    /// Quadratic penalty on leaving the drivable corridor [per m^2]. Default 5000.
+    /// Quadratic penalty on leaving the drivable corridor [per m^2]. Default 1e5.
     pub road_slack_quadratic: f64,
     /// Evaluate step k against the field k * dt into the prediction (each MAF starting where its
     /// mode has brought the agent, each VRF moved along its velocity); false uses the paper's
@@ -101,7 +102,9 @@ pub struct PlanParams {
     /// The footprint points the corridor keeps on the road. Default corners.
     pub corridor_points: CorridorPoints,
     /// Margin kept from the drivable-area edge by those points [m] (with `centre`, beyond half
-    /// the width). Default 0.2 (the corners' linearisation error over one step).
+    /// the width). Default 0.4 (on the 126 corpus files with corners: 98 accepted by CommonRoad's
+    /// checker and 12 off the road at 0.4 m, 96 and 16 at 0.2 m; it covers the corners'
+    /// linearisation error over a cycle at speed).
     pub road_margin: f64,
     /// Initial trust-region radius on acceleration [m/s^2]. Default 3.0.
     pub trust_accel: f64,
@@ -161,8 +164,8 @@ impl Default for PlanParams {
             terminal_factor: 5.0,
             slack_linear: 200.0,
             slack_quadratic: 50.0,
-            road_slack_linear: 5000.0,
-            road_slack_quadratic: 5000.0,
+            road_slack_linear: 1e5,
+            road_slack_quadratic: 1e5,
             time_indexed_field: true,
             risk_budget: 60.0,
             collision_margin: 0.3,
@@ -176,7 +179,7 @@ impl Default for PlanParams {
             footprint_aggregation: FootprintAggregation::SmoothMax,
             smooth_max_sharpness: 0.5,
             corridor_points: CorridorPoints::Corners,
-            road_margin: 0.2,
+            road_margin: 0.4,
             trust_accel: 3.0,
             trust_steer_rate: 0.4,
             trust_accept: 0.1,

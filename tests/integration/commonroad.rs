@@ -312,9 +312,9 @@ fn closed_loop_solutions_pass_the_commonroad_reference_checks() {
         // Our goal report agrees with the reference tools'.
         assert_eq!(l.contains("\"goal_reached\": true"), reached, "{l}");
     }
-    // One of eight (US101-4_1, weaving at walking speed into a goal box at the road edge) touches
-    // the road boundary since the importer rework; the floor keeps it from getting worse.
-    assert!(off_road.len() <= 1, "{off_road:?}");
+    // Every one inside the road boundary (US101-4_1 touched it, weaving into a goal box at the
+    // road edge, until the corridor held the footprint's corners and outweighed the keep-out).
+    assert!(off_road.is_empty(), "{off_road:?}");
 }
 
 #[test]

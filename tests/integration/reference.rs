@@ -11,7 +11,8 @@ use crate::common::{path_str, root};
 
 /// The problem the dump describes entirely: the field of the planning instant for every step,
 /// no risk budget and no keep-out constraints (their penalties 0), a grid that covers any plan,
-/// and the corridor on the footprint centre (the CasADi model's).
+/// and the corridor on the footprint centre, 0.4 m inside the extents (the CasADi model's; with
+/// 0.2 m IPOPT finds a lane change on multi_lane, 318 against the SCP's 471.5).
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
@@ -19,6 +20,7 @@ size_y = 240.0
 [plan]
 time_indexed_field = false
 corridor_points = "centre"
+road_margin = 0.4
 risk_slack_linear = 0.0
 risk_slack_quadratic = 0.0
 collision_slack_linear = 0.0
