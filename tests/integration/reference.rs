@@ -11,8 +11,9 @@ use crate::common::{path_str, root};
 
 /// The problem the dump describes entirely: the field of the planning instant for every step,
 /// no risk budget and no keep-out constraints (their penalties 0), a grid that covers any plan,
-/// and the corridor on the footprint centre, 0.4 m inside the extents (the CasADi model's; with
-/// 0.2 m IPOPT finds a lane change on multi_lane, 318 against the SCP's 471.5).
+/// and the corridor on the footprint centre (the CasADi model's) at the road penalty this
+/// comparison was made with (at the default 1e5 IPOPT finds a cost of 320 on multi_lane, where
+/// the SCP stalls at 471.5: a local optimum the SCP does not leave, see the optimality issue).
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
@@ -20,7 +21,8 @@ size_y = 240.0
 [plan]
 time_indexed_field = false
 corridor_points = "centre"
-road_margin = 0.4
+road_slack_linear = 5000.0
+road_slack_quadratic = 5000.0
 risk_slack_linear = 0.0
 risk_slack_quadratic = 0.0
 collision_slack_linear = 0.0
