@@ -132,6 +132,19 @@ pub fn class_color(c: AgentClass) -> RGBColor {
     }
 }
 
+/// Distinct line colours for series of several actors (Tableau 10 without its grey and its red,
+/// which would read as a threshold or a flag), readable on white.
+pub const SERIES: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 pub fn closed(corners: &[Vec2]) -> Vec<(f64, f64)> {
     let mut v: Vec<(f64, f64)> = corners.iter().map(|p| (p.x, p.y)).collect();
     v.push(v[0]);

@@ -5,12 +5,15 @@ use plotters::prelude::*;
 
 use super::heat::{draw_colorbars, draw_field, fit_extent};
 use super::raster::splice;
-use super::{class_color, draw_agents, draw_map, drivable_mask, map_chart, pe, view_size};
+use super::{closed, draw_agents, draw_map, drivable_mask, map_chart, pe, view_size, EGO_GREEN, SERIES};
 use crate::field::Layers;
 use crate::geometry::box_corners;
 use crate::risk::scene::FrameRisk;
 use crate::scene::Scenario;
 use crate::sim::Trace;
+
+/// The score line of actors past the coloured ones.
+const OTHERS: RGBColor = RGBColor(190, 190, 190);
 
 /// Renders the risk picture; `layers` is the field at frame `k`.
 pub fn render(
@@ -43,10 +46,18 @@ pub fn render(
         let scales = draw_field(&mut chart, layers, &inside, &view, &mut pending)?;
         draw_map(&mut chart, &scenario.map, &view)?;
         draw_agents(&mut chart, &scenario.agents, &[], t, &view)?;
-        let s = &trace.steps[k];
-        let mut ego: Vec<(f64, f64)> = s.state.pose.corners(&trace.body).iter().map(|p| (p.x, p.y)).collect();
-        ego.push(ego[0]);
-        chart.draw_series(std::iter::once(PathElement::new(ego, RGBColor(0, 255, 140).stroke_width(2)))).map_err(pe)?;
+        // The ego as in the other pictures: filled green, outlined, labelled.
+        let ego = closed(&trace.steps[k].state.pose.corners(&trace.body));
+        let c = trace.centre(k);
+        chart.draw_series(std::iter::once(Polygon::new(ego.clone(), EGO_GREEN.mix(0.8).filled()))).map_err(pe)?;
+        chart.draw_series(std::iter::once(PathElement::new(ego, BLACK.stroke_width(1)))).map_err(pe)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                "ego".to_string(),
+                (c.x + trace.body.length / 2.0 + 0.3, c.y - 1.5),
+                ("sans-serif", 12).into_font().color(&EGO_GREEN),
+            )))
+            .map_err(pe)?;
         for (i, a) in frames[k].actors.iter().enumerate() {
             if let (true, Some(st)) = (a.flagged, trace.agents[k][i]) {
                 let ag = &scenario.agents[i];
@@ -60,24 +71,53 @@ pub fn render(
         let top = frames.iter().flat_map(|f| f.actors.iter().filter_map(|a| a.score)).fold(threshold * 1.5, f64::max);
         let mut ts = ChartBuilder::on(&side)
             .margin(12)
-            .caption("actor scores (threshold dashed)", ("sans-serif", 13))
+            .caption("actor scores (flag threshold dashed red)", ("sans-serif", 13))
             .x_label_area_size(30)
             .y_label_area_size(50)
             .build_cartesian_2d(0.0..t_end, 0.0..top * 1.05)
             .map_err(pe)?;
-        ts.configure_mesh().x_desc("t [s]").y_desc("score").label_style(("sans-serif", 10)).draw().map_err(pe)?;
-        for (i, a) in scenario.agents.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = frames.iter().filter_map(|f| f.actors[i].score.map(|v| (f.t, v))).collect();
-            let color = class_color(a.class);
-            let dark = RGBColor(color.0 / 2, color.1 / 2, color.2 / 2);
-            ts.draw_series(std::iter::once(PathElement::new(pts, dark.stroke_width(2))))
+        ts.configure_mesh()
+            .x_desc("t [s]")
+            .y_desc("score [-]")
+            .label_style(("sans-serif", 10))
+            .axis_desc_style(("sans-serif", 11))
+            .draw()
+            .map_err(pe)?;
+        // The riskiest actors (peaks of at least 2 % of the largest) get a colour and a legend
+        // entry each, the others one grey entry; the riskiest are drawn last, on top.
+        let scores = |i: usize| -> Vec<(f64, f64)> {
+            frames.iter().filter_map(|f| f.actors[i].score.map(|v| (f.t, v))).collect()
+        };
+        let mut order: Vec<(usize, f64)> = (0..scenario.agents.len())
+            .map(|i| (i, scores(i).iter().map(|p| p.1).fold(0.0, f64::max)))
+            .filter(|(_, peak)| *peak > 0.0)
+            .collect();
+        order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        let highest = order.first().map_or(0.0, |o| o.1);
+        let n_coloured = order.iter().take(SERIES.len()).filter(|o| o.1 >= 0.02 * highest).count();
+        let others: Vec<usize> = order.iter().skip(n_coloured).map(|(i, _)| *i).collect();
+        for (n, &i) in others.iter().enumerate() {
+            let s = ts.draw_series(std::iter::once(PathElement::new(scores(i), OTHERS.stroke_width(1)))).map_err(pe)?;
+            if n == 0 {
+                s.label(format!("{} other actors", others.len()))
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], OTHERS.stroke_width(2)));
+            }
+        }
+        for (&(i, _), color) in order.iter().zip(SERIES).take(n_coloured).rev() {
+            ts.draw_series(std::iter::once(PathElement::new(scores(i), color.stroke_width(2))))
                 .map_err(pe)?
-                .label(a.id.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], dark));
+                .label(scenario.agents[i].id.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
         }
         ts.draw_series(DashedLineSeries::new(vec![(0.0, threshold), (t_end, threshold)], 6, 4, RED.stroke_width(1)))
             .map_err(pe)?;
-        ts.configure_series_labels().border_style(BLACK).label_font(("sans-serif", 11)).draw().map_err(pe)?;
+        ts.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 11))
+            .draw()
+            .map_err(pe)?;
         draw_colorbars(&bars, scales, &mut pending)?;
         root.present().map_err(pe)?;
     }

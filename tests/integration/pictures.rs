@@ -250,6 +250,114 @@ fn shows_agent(shot: &Shot, at: (usize, usize), class: [u8; 3]) -> bool {
     })
 }
 
+/// Pixels of `shot` within `r` px of `at` matching `pred`.
+fn count_near(shot: &Shot, at: (usize, usize), r: usize, pred: impl Fn([u8; 3]) -> bool) -> usize {
+    let (x0, y0) = (at.0.saturating_sub(r), at.1.saturating_sub(r));
+    (y0..(at.1 + r).min(shot.h))
+        .flat_map(|y| (x0..(at.0 + r).min(shot.w)).map(move |x| (x, y)))
+        .filter(|&(x, y)| pred(shot.px(x, y)))
+        .count()
+}
+
+/// The flag box's red (plotters' RED), which neither the heat colours nor the agents use.
+fn flag_red(p: [u8; 3]) -> bool {
+    p[0] > 200 && p[1] < 60 && p[2] < 60
+}
+
+/// risk.svg: a seamless exact heatmap; at the snapshot frame (the riskiest, as `planner risk`
+/// picks it from risk.json) the agents in their colours at their places, the ego green at its
+/// place (its centre from the same closed loop's steps.csv), the flagged actors boxed in red and
+/// no others; the riskiest actors' lines in their colours in the score panel. Returns the screenshot.
+fn check_risk(case: &str, dir: &Path, scenario: &planner::scene::Scenario, steps_csv: &str) -> PathBuf {
+    let name = format!("{case}-risk");
+    let svg_path = dir.join("risk/risk.svg");
+    check_layers(&svg_path, dir, &name);
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    let png = dir.join(format!("{name}.png"));
+    let shot = shoot(&svg_path, &png);
+    let ls = layers(&svg);
+    let road = ls.iter().find(|l| l.class == "road-layer").unwrap().clone();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("risk/risk.json")).unwrap()).unwrap();
+    let frames = json["frames"].as_array().unwrap();
+    let peak = |f: &serde_json::Value| {
+        f["actors"].as_array().unwrap().iter().filter_map(|a| a["score"].as_f64()).fold(0.0, f64::max)
+    };
+    let k = (0..frames.len()).max_by(|&x, &y| peak(&frames[x]).total_cmp(&peak(&frames[y])).then(y.cmp(&x))).unwrap();
+    let t = frames[k]["t"].as_f64().unwrap();
+    assert!(svg.contains(&format!("risk at t = {t:.1} s")), "{name}: the snapshot is the riskiest frame, {t} s");
+    let [wx0, wy0, wx1, wy1] = road.world;
+    let in_view = |p: planner::geometry::Vec2| p.x > wx0 + 3.0 && p.x < wx1 - 3.0 && p.y > wy0 + 3.0 && p.y < wy1 - 3.0;
+    let px_per_m = (road.px[2] - road.px[0]) / (wx1 - wx0);
+    let (mut seen, mut flagged) = (0, 0);
+    for (i, a) in scenario.agents.iter().enumerate() {
+        let Some(st) = a.track.state_at(t) else { continue };
+        if !in_view(st.pos) {
+            continue;
+        }
+        let at = road.to_px(st.pos.x, st.pos.y);
+        let c = planner::plot::class_color(a.class);
+        assert!(shows_agent(&shot, at, [c.0, c.1, c.2]), "{name}: agent {} shows its colour at its place", a.id);
+        seen += 1;
+        // The box is 0.5 m outside the footprint: look within the footprint's half diagonal + 1 m.
+        let r = ((a.length.hypot(a.width) / 2.0 + 1.0) * px_per_m).ceil() as usize;
+        let red = count_near(&shot, at, r, flag_red);
+        let actor = &frames[k]["actors"][i];
+        assert_eq!(actor["id"], a.id.as_str());
+        if actor["flagged"].as_bool().unwrap() {
+            assert!(red >= 20, "{name}: flagged {} is boxed in red ({red} red pixels)", a.id);
+            flagged += 1;
+        } else {
+            // Unless a flagged neighbour's box is in the way.
+            let crowded = scenario.agents.iter().enumerate().any(|(j, b)| {
+                j != i
+                    && frames[k]["actors"][j]["flagged"].as_bool().unwrap()
+                    && b.track.state_at(t).is_some_and(|s| (s.pos - st.pos).norm() < a.length + b.length + 2.0)
+            });
+            assert!(crowded || red == 0, "{name}: {} is not flagged, yet {red} red pixels around it", a.id);
+        }
+    }
+    assert!(seen >= 1, "{name}: agents in view");
+    eprintln!("{name}: {seen} agents in view at {t} s, {flagged} flagged");
+    let row = steps_csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
+        .find(|r| (r[0] - t).abs() < 1e-6)
+        .expect("the snapshot's step in steps.csv");
+    let (ex, ey) = road.to_px(row[3], row[4]);
+    assert!(
+        count_near(&shot, (ex, ey), 2, |p| p[1] > 190 && p[0] < 80) >= 3,
+        "{name}: the ego is green at its place, found {:?}",
+        shot.px(ex, ey)
+    );
+    // The score panel: outside every raster, each scored actor's line colour (the coloured
+    // ones; past those, one grey for all).
+    let rects: Vec<[f64; 4]> = ls.iter().map(|l| l.px).collect();
+    let outside = |x: usize, y: usize| {
+        rects.iter().all(|r| {
+            (x as f64) < r[0] - 2.0 || (x as f64) > r[2] + 2.0 || (y as f64) < r[1] - 2.0 || (y as f64) > r[3] + 2.0
+        })
+    };
+    let mut scored: Vec<(usize, f64)> = (0..scenario.agents.len())
+        .map(|i| (i, frames.iter().filter_map(|f| f["actors"][i]["score"].as_f64()).fold(0.0, f64::max)))
+        .filter(|(_, p)| *p > 0.0)
+        .collect();
+    scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    assert!(!scored.is_empty(), "{name}: scored actors");
+    // The lines that rise clear of the others near zero (peaks of at least 10 % of the largest).
+    let visible = scored.iter().filter(|s| s.1 >= 0.1 * scored[0].1);
+    for (&(i, _), c) in visible.zip(planner::plot::SERIES) {
+        let want = [c.0 as f64, c.1 as f64, c.2 as f64];
+        let n = (0..shot.h)
+            .flat_map(|y| (0..shot.w).map(move |x| (x, y)))
+            .filter(|&(x, y)| outside(x, y) && near(shot.px(x, y), want, 24.0))
+            .count();
+        assert!(n >= 60, "{name}: the score line of {} ({n} pixels of its colour)", scenario.agents[i].id);
+    }
+    png
+}
+
 /// Writes a screenshot for the docs: 5 bits per channel (invisible on these pictures), which
 /// halves the PNG.
 fn save_small(shot: &Shot, path: &Path) {
@@ -292,6 +400,7 @@ fn every_picture_renders_in_a_browser_as_intended() {
         run(&["field", "--scenario", s, "--out", &d("field")]);
         run(&["plan", "--scenario", s, "--out", &d("plan")]);
         run(&["replay", "--scenario", s, "--out", &d("replay")]);
+        run(&["risk", "--scenario", s, "--out", &d("risk")]);
         let scenario = load(&case.scenario);
         let mut shots = Vec::new();
 
@@ -333,13 +442,15 @@ fn every_picture_renders_in_a_browser_as_intended() {
             assert!(replay_bytes < 300_000, "replay.svg of the cut-in is {replay_bytes} bytes");
         }
 
+        let csv = std::fs::read_to_string(dir.join("replay/steps.csv")).unwrap();
+        shots.push(("risk", check_risk(case.name, &dir, &scenario, &csv)));
+
         // replay.svg: the agents at the last sampled time show that time's colour.
         let svg = dir.join("replay/replay.svg");
         check_layers(&svg, &dir, &format!("{}-replay", case.name));
         let png = dir.join(format!("{}-replay.png", case.name));
         let shot = shoot(&svg, &png);
         let road = layers(&std::fs::read_to_string(&svg).unwrap()).into_iter().next().unwrap();
-        let csv = std::fs::read_to_string(dir.join("replay/steps.csv")).unwrap();
         let times: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
         let dt = times[1] - times[0];
         let t_end = *times.last().unwrap();
@@ -491,4 +602,27 @@ fn replay_writes_a_foxglove_recording() {
         again.to_str().unwrap(),
     ]);
     assert!(std::fs::read(&again).unwrap() == bytes, "deterministic recording");
+}
+
+/// The pixel checks can fail: seams, missing agents and a missing flag box are told apart from
+/// clean pictures.
+#[test]
+fn the_pixel_checks_tell_bad_pictures_from_good_ones() {
+    let flat = |c: [u8; 3]| Shot { w: 60, h: 40, rgb: c.repeat(60 * 40) };
+    let rect = [0.0, 0.0, 60.0, 40.0];
+    assert!(seam_rows(&flat([90, 40, 120]), rect).is_empty());
+    let mut seams = flat([90, 40, 120]);
+    for y in (5..35).step_by(6) {
+        for x in 0..60 {
+            seams.rgb[(y * 60 + x) * 3..(y * 60 + x) * 3 + 3].copy_from_slice(&[110, 60, 140]);
+        }
+    }
+    assert_eq!(seam_rows(&seams, rect), vec![5, 11, 17, 23, 29]);
+    // The hottest heat colour is not a white car; a white car at 70 % over it is.
+    let hot = planner::plot::colormap(1.0);
+    assert!(!shows_agent(&flat([hot.0, hot.1, hot.2]), (30, 20), [255, 255, 255]));
+    let over = |c: u8| (0.7 * 255.0 + 0.3 * c as f64) as u8;
+    assert!(shows_agent(&flat([over(hot.0), over(hot.1), over(hot.2)]), (30, 20), [255, 255, 255]));
+    assert_eq!(count_near(&flat([hot.0, hot.1, hot.2]), (30, 20), 10, flag_red), 0);
+    assert_eq!(count_near(&flat([255, 0, 0]), (30, 20), 10, flag_red), 400);
 }
