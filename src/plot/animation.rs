@@ -153,7 +153,8 @@ pub fn render(
     let (w, h) = (ext.max.x - ext.min.x, ext.max.y - ext.min.y);
     let n = trace.steps.len();
     let dur = (n as f64 * trace.dt).max(trace.dt);
-    let px = (900.0 / w).min(560.0 / h);
+    // At most 900 x 560 px, or as wide as the panels (760 px) if it stays within 720 px tall.
+    let px = (900.0 / w).min(560.0 / h).max((760.0 / w).min(720.0 / h));
     let (mw, mh) = (w * px, h * px);
     let total_w = mw.max(760.0);
     let total_h = TOP + mh + PANEL_H + 10.0;

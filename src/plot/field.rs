@@ -5,7 +5,7 @@ use plotters::prelude::*;
 
 use super::heat::{draw_colorbars, draw_field, fit_extent};
 use super::raster::splice;
-use super::{draw_agents, draw_ego, draw_map, drivable_mask, pe, view_size};
+use super::{draw_agents, draw_ego, draw_map, drivable_mask, pe, view_size_filling};
 use crate::field::Layers;
 use crate::geometry::{Aabb, Vec2};
 use crate::predict::Prediction;
@@ -34,7 +34,8 @@ pub fn render(
     let grid = layers.grid;
     let inside = drivable_mask(&scenario.map, &grid);
     let view = extent.unwrap_or_else(|| fit_extent(&grid, &inside, &key_points(scenario, predictions, t), MARGIN));
-    let (w, h) = view_size(&view, 900.0);
+    // A narrow road gets a wider map rather than a blank under it (the colour bars need 300 px).
+    let (w, h) = view_size_filling(&view, 900.0, 240.0, 1300.0);
     let (label_left, label_bottom, top, bar) = (55u32, 40u32, 30u32, 150u32);
     let size = (w + label_left + bar + 20, (h + label_bottom + top + 10).max(320));
     let mut svg = String::new();

@@ -125,14 +125,17 @@ pub fn extent_of(e: [f64; 4]) -> Aabb {
 }
 
 /// Colour bars for the agents' risk (square-root scale, 0 to `scales.heat`) and the road field
-/// (grey, 0 to `scales.road`) in `area`.
+/// (grey, 0 to `scales.road`) in `area`, one above the other or, in an area at least 280 px
+/// wide, side by side.
 pub fn draw_colorbars(
     area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
     scales: Scales,
     pending: &mut Vec<Pending>,
 ) -> anyhow::Result<()> {
-    let (_, h) = area.dim_in_pixel();
-    let (top, bottom) = area.split_vertically((h as f64 * 0.62) as u32);
+    // Stacked in a narrow column, side by side in a wide cell.
+    let (w, h) = area.dim_in_pixel();
+    let (top, bottom) =
+        if w >= 280 { area.split_horizontally(w / 2) } else { area.split_vertically((h as f64 * 0.62) as u32) };
     let n = 128;
     let heat = {
         let mut r = Raster::new(1, n);

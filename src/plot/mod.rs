@@ -33,6 +33,21 @@ pub fn view_size(extent: &Aabb, long_px: f64) -> (u32, u32) {
     ((w * scale).round() as u32, (h * scale).round() as u32)
 }
 
+/// Pixel size of a map view of `extent` with equal axis scales: `long_px` on its longer side,
+/// grown (up to `max_w` wide) until it is `fill_h` tall, so that a map beside a column of panels
+/// `fill_h` tall leaves no blank below it.
+pub fn view_size_filling(extent: &Aabb, long_px: f64, fill_h: f64, max_w: f64) -> (u32, u32) {
+    let (w, h) = (extent.max.x - extent.min.x, extent.max.y - extent.min.y);
+    let scale = (long_px / w.max(h)).max((fill_h / h).min(max_w / w));
+    ((w * scale).round() as u32, (h * scale).round() as u32)
+}
+
+/// Whether a map view of `extent` is at least `ratio` times as wide as tall: such a map goes
+/// above its panels, not beside them (beside them it would leave a blank below it).
+pub fn is_wide(extent: &Aabb, ratio: f64) -> bool {
+    extent.max.x - extent.min.x > ratio * (extent.max.y - extent.min.y)
+}
+
 /// A perceptually ordered colour map (dark blue - purple - orange - yellow), t in [0, 1].
 pub fn colormap(t: f64) -> RGBColor {
     const STOPS: [(f64, [f64; 3]); 6] = [

@@ -5,7 +5,10 @@ use plotters::prelude::*;
 
 use super::heat::{draw_colorbars, draw_field, fit_extent};
 use super::raster::splice;
-use super::{draw_agents, draw_ego, draw_map, drivable_mask, map_chart, pe, time_panel as panel, view_size};
+use super::{
+    draw_agents, draw_ego, draw_map, drivable_mask, is_wide, map_chart, pe, time_panel as panel, view_size,
+    view_size_filling,
+};
 use crate::field::Layers;
 use crate::geometry::{Aabb, Vec2};
 use crate::plan::footprint::Footprint;
@@ -32,17 +35,28 @@ pub fn render(
         pts.extend(&path);
         fit_extent(&grid, &inside, &pts, super::field::MARGIN)
     });
-    let (w, h) = view_size(&view, 760.0);
-    let (bar_w, panels_w) = (150u32, 420u32);
-    let size = (w + 80 + bar_w + panels_w, (h + 80).max(640));
+    // A wide map (a straight road) goes above the colour bars and panels, in one row below it;
+    // others beside them, grown to the panels' height.
+    let wide = is_wide(&view, 2.2);
+    let (w, h) = if wide { view_size(&view, 1300.0) } else { view_size_filling(&view, 760.0, 560.0, 1100.0) };
+    let (bar_w, panels_w, row_h) = (150u32, 420u32, 260u32);
+    let size = if wide { (w + 80, h + 80 + row_h) } else { (w + 80 + bar_w + panels_w, (h + 80).max(640)) };
     let mut svg = String::new();
     let mut pending = Vec::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        let (left, rest) = root.split_horizontally(w + 80);
-        let (main, _) = left.split_vertically(h + 80);
-        let (bars, side) = rest.split_horizontally(bar_w);
+        let (main, bars, rows) = if wide {
+            let (main, below) = root.split_vertically(h + 80);
+            let (bars, side) = below.split_horizontally(2 * bar_w);
+            (main, bars, side.split_evenly((1, 4)))
+        } else {
+            let (left, rest) = root.split_horizontally(w + 80);
+            let (main, _) = left.split_vertically(h + 80);
+            let (bars, side) = rest.split_horizontally(bar_w);
+            let bars = bars.margin(0, size.1.saturating_sub(480), 0, 0);
+            (main, bars, side.split_evenly((4, 1)))
+        };
         let title = format!("{}: plan ({:?}, {} SCP iterations)", scenario.name, plan.status, plan.iterations);
         let mut chart = map_chart(&main, &view, &title)?;
         let scales = draw_field(&mut chart, layers, &inside, &view, &mut pending)?;
@@ -54,7 +68,7 @@ pub fn render(
         for run in super::clip_runs(&path, &view) {
             chart.draw_series(std::iter::once(PathElement::new(run, cyan.stroke_width(2)))).map_err(pe)?;
         }
-        draw_colorbars(&bars.margin(0, size.1.saturating_sub(480), 0, 0), scales, &mut pending)?;
+        draw_colorbars(&bars, scales, &mut pending)?;
         for s in plan.states.iter().step_by(5) {
             let mut c: Vec<(f64, f64)> = footprint
                 .corners(s.pose.rear_axle.x, s.pose.rear_axle.y, s.pose.yaw)
@@ -64,7 +78,6 @@ pub fn render(
             c.push(c[0]);
             chart.draw_series(std::iter::once(PathElement::new(c, cyan.mix(0.9).stroke_width(1)))).map_err(pe)?;
         }
-        let rows = side.split_evenly((4, 1));
         let t: Vec<f64> = (0..plan.states.len()).map(|k| k as f64 * dt).collect();
         let tu: Vec<f64> = (0..plan.inputs.len()).map(|k| k as f64 * dt).collect();
         let speed: Vec<f64> = plan.states.iter().map(|s| s.v).collect();

@@ -5,7 +5,9 @@
 use plotters::prelude::*;
 
 use super::raster::{placeholder, splice, Window};
-use super::{closed, draw_map, drivable_mask, map_chart, pe, time_panel as panel, view_size, EGO_GREEN};
+use super::{
+    closed, draw_map, drivable_mask, map_chart, pe, time_panel as panel, view_size, view_size_filling, EGO_GREEN,
+};
 use crate::field::Grid;
 use crate::geometry::{box_corners, Aabb, Vec2};
 use crate::scene::Scenario;
@@ -96,7 +98,7 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace, extent: Optio
     // Wide views (a straight road) get the map on top and the panels below; others the map on
     // the left and the panels on the right.
     let wide = (ext.max.x - ext.min.x) > 1.6 * (ext.max.y - ext.min.y);
-    let (w, h) = view_size(&ext, if wide { 1100.0 } else { 700.0 });
+    let (w, h) = if wide { view_size(&ext, 1100.0) } else { view_size_filling(&ext, 700.0, 790.0, 1000.0) };
     let size = if wide { (w + 70, h + 70 + 2 * 240) } else { (w + 70 + 400, (h + 70).max(860)) };
     let t_end = trace.steps.last().map_or(1.0, |s| s.t).max(1e-3);
     let tcol = |k: usize| time_color(trace.steps[k].t / t_end);

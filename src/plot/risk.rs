@@ -5,7 +5,10 @@ use plotters::prelude::*;
 
 use super::heat::{draw_colorbars, draw_field, fit_extent};
 use super::raster::splice;
-use super::{closed, draw_agents, draw_map, drivable_mask, map_chart, pe, view_size, EGO_GREEN, SERIES};
+use super::{
+    closed, draw_agents, draw_map, drivable_mask, is_wide, map_chart, pe, view_size, view_size_filling, EGO_GREEN,
+    SERIES,
+};
 use crate::field::Layers;
 use crate::geometry::box_corners;
 use crate::risk::scene::FrameRisk;
@@ -30,17 +33,27 @@ pub fn render(
     let mut pts = vec![trace.centre(k)];
     pts.extend(scenario.agents.iter().filter_map(|a| a.track.state_at(t)).map(|s| s.pos));
     let view = fit_extent(&grid, &inside, &pts, super::field::MARGIN);
-    let (w, h) = view_size(&view, 640.0);
-    let bar_w = 150u32;
-    let size = (w + 70 + bar_w + 520, (h + 70).max(420));
+    // A wide map (a straight road) goes above the colour bars and the score panel; others
+    // beside them, grown to their height.
+    let wide = is_wide(&view, 2.2);
+    let (w, h) = if wide { view_size(&view, 1200.0) } else { view_size_filling(&view, 640.0, 350.0, 900.0) };
+    let (bar_w, row_h) = (150u32, 320u32);
+    let size = if wide { (w + 70, h + 70 + row_h) } else { (w + 70 + bar_w + 520, (h + 70).max(420)) };
     let mut svg = String::new();
     let mut pending = Vec::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        let (left, rest) = root.split_horizontally(w + 70);
-        let (main, _) = left.split_vertically(h + 70);
-        let (bars, side) = rest.split_horizontally(bar_w);
+        let (main, bars, side) = if wide {
+            let (main, below) = root.split_vertically(h + 70);
+            let (bars, side) = below.split_horizontally(2 * bar_w);
+            (main, bars, side)
+        } else {
+            let (left, rest) = root.split_horizontally(w + 70);
+            let (main, _) = left.split_vertically(h + 70);
+            let (bars, side) = rest.split_horizontally(bar_w);
+            (main, bars, side)
+        };
         let mut chart =
             map_chart(&main, &view, &format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name))?;
         let scales = draw_field(&mut chart, layers, &inside, &view, &mut pending)?;
@@ -96,18 +109,24 @@ pub fn render(
         let highest = order.first().map_or(0.0, |o| o.1);
         let n_coloured = order.iter().take(SERIES.len()).filter(|o| o.1 >= 0.02 * highest).count();
         let others: Vec<usize> = order.iter().skip(n_coloured).map(|(i, _)| *i).collect();
-        for (n, &i) in others.iter().enumerate() {
-            let s = ts.draw_series(std::iter::once(PathElement::new(scores(i), OTHERS.stroke_width(1)))).map_err(pe)?;
-            if n == 0 {
-                s.label(format!("{} other actors", others.len()))
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], OTHERS.stroke_width(2)));
-            }
+        for &i in &others {
+            ts.draw_series(std::iter::once(PathElement::new(scores(i), OTHERS.stroke_width(1)))).map_err(pe)?;
         }
         for (&(i, _), color) in order.iter().zip(SERIES).take(n_coloured).rev() {
-            ts.draw_series(std::iter::once(PathElement::new(scores(i), color.stroke_width(2))))
+            ts.draw_series(std::iter::once(PathElement::new(scores(i), color.stroke_width(2)))).map_err(pe)?;
+        }
+        // The legend in the order of risk (entries of empty series: the lines are drawn above).
+        for (&(i, _), color) in order.iter().zip(SERIES).take(n_coloured) {
+            ts.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
                 .map_err(pe)?
                 .label(scenario.agents[i].id.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color.stroke_width(2)));
+        }
+        if !others.is_empty() {
+            ts.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+                .map_err(pe)?
+                .label(format!("{} other actors", others.len()))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], OTHERS.stroke_width(2)));
         }
         ts.draw_series(DashedLineSeries::new(vec![(0.0, threshold), (t_end, threshold)], 6, 4, RED.stroke_width(1)))
             .map_err(pe)?;

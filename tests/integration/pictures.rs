@@ -104,6 +104,8 @@ struct Layer {
     class: String,
     world: [f64; 4],
     px: [f64; 4],
+    /// The part of `px` shown (a raster reaching past the plotting area is clipped to it).
+    shown: [f64; 4],
     png: Vec<u8>,
 }
 
@@ -150,10 +152,18 @@ fn layers(svg: &str) -> Vec<Layer> {
             let img =
                 if n.has_tag_name("image") { n } else { n.descendants().find(|d| d.has_tag_name("image")).unwrap() };
             let href = img.attribute("href").unwrap();
+            let px = nums(n.attribute("data-px").unwrap());
+            let shown = if n.has_tag_name("svg") {
+                let a = |k: &str| n.attribute(k).unwrap().parse::<f64>().unwrap();
+                [a("x"), a("y"), a("x") + a("width"), a("y") + a("height")]
+            } else {
+                px
+            };
             Layer {
                 class: img.attribute("class").unwrap_or("").to_string(),
                 world: nums(n.attribute("data-world").unwrap()),
-                px: nums(n.attribute("data-px").unwrap()),
+                px,
+                shown,
                 png: base64_decode(href.trim_start_matches("data:image/png;base64,")),
             }
         })
@@ -196,7 +206,7 @@ fn check_layers(svg_path: &Path, dir: &Path, name: &str) {
     std::fs::write(&page, only).unwrap();
     let shot = chromium(&page, (w, h), &dir.join(format!("{name}-layers.png")));
     let road = ls.iter().find(|l| l.class == "road-layer").expect("a road layer");
-    assert_eq!(seam_rows(&shot, road.px), Vec::<usize>::new(), "{name}: no seam rows");
+    assert_eq!(seam_rows(&shot, road.shown), Vec::<usize>::new(), "{name}: no seam rows");
     let decode_png = |bytes: &[u8]| {
         let mut r = png::Decoder::new(std::io::Cursor::new(bytes.to_vec())).read_info().unwrap();
         let mut buf = vec![0; r.output_buffer_size().unwrap()];
@@ -211,7 +221,8 @@ fn check_layers(svg_path: &Path, dir: &Path, name: &str) {
         for cx in (0..rw).step_by((rw / 9).max(1)) {
             let x = px0 + (cx as f64 + 0.5) / rw as f64 * (px1 - px0);
             let y = py0 + (cy as f64 + 0.5) / rh as f64 * (py1 - py0);
-            if x < 0.0 || y < 0.0 || x as usize >= shot.w || y as usize >= shot.h {
+            let [sx0, sy0, sx1, sy1] = road.shown;
+            if x < sx0 || y < sy0 || x >= sx1 || y >= sy1 || x as usize >= shot.w || y as usize >= shot.h {
                 continue;
             }
             let k = (cy * rw + cx) * 4;
