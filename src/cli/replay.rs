@@ -200,8 +200,9 @@ fn write_pictures(
     let (samples, _) = replay::sample_steps(trace);
     let ext = extras.extent.unwrap_or_else(|| replay::fit_extent(scenario, trace, &samples));
     let grid = animation::frame_grid(&ext, cfg.grid.resolution);
-    // One field frame every half second (or every step, when steps are longer).
-    let every = (0.5 / trace.dt).round().max(1.0) as usize;
+    // One field frame every half second (or every step, when steps are longer), the fields the
+    // recording holds.
+    let every = planner::record::field_every(trace.dt);
     let frames = animation::field_frames(scenario, trace, cfg, &grid, every);
     super::write(&dir.join("replay-animated.svg"), &animation::render(scenario, trace, &grid, &frames, extras.extent))?;
     if let Some(path) = &extras.mcap {

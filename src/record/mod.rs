@@ -5,8 +5,10 @@
 //! - `/map` (foxglove.SceneUpdate, once): lane centerlines and drivable-area outlines;
 //! - `/agents`, `/ego`, `/plan` (foxglove.SceneUpdate, every step): boxes with labels, and the
 //!   plan in force as a line;
-//! - `/field` (foxglove.Grid, every step): the field the plan in force was made from, on a
-//!   1 m grid around the ego at that plan: `agents` (MAF + VRF) and `road` (RPF) as float32;
+//! - `/field` (foxglove.Grid, every [`FIELD_PERIOD`] of scenario time): the field the plan in
+//!   force was made from, on a 1 m grid around the ego: `agents` (MAF + VRF) and `road` (RPF) as
+//!   float32 (Foxglove shows the latest grid until the next; one per step made the 8 s cut-in's
+//!   file 9.2 MB, 95 % of it fields);
 //! - `/ego/state` (planner.EgoState, every step): speed, acceleration, steering, risk, for plots.
 
 pub mod schemas;
@@ -27,6 +29,14 @@ use crate::sim::Trace;
 /// Side of the recorded field grid [m] and its cell size [m].
 pub const FIELD_SIZE: f64 = 100.0;
 pub const FIELD_RESOLUTION: f64 = 1.0;
+/// Scenario time between two recorded fields [s] (every step when steps are longer); the same
+/// as the animation's field frames.
+pub const FIELD_PERIOD: f64 = 0.5;
+
+/// The steps whose field is recorded: every [`FIELD_PERIOD`] from the first.
+pub fn field_every(dt: f64) -> usize {
+    (FIELD_PERIOD / dt).round().max(1.0) as usize
+}
 
 /// The topics, in the order their channels are written.
 pub const TOPICS: [(&str, &str); 6] = [
@@ -47,8 +57,14 @@ fn time(t: f64) -> Value {
     json!({"sec": n / 1_000_000_000, "nsec": n % 1_000_000_000})
 }
 
+/// `v` to a millimetre (or a millionth of a quaternion): shorter JSON, no visible change.
+fn mm(v: f64) -> f64 {
+    (v * 1e3).round() / 1e3
+}
+
 fn pose(p: Vec2, z: f64, yaw: f64) -> Value {
-    json!({"position": {"x": p.x, "y": p.y, "z": z}, "orientation": {"x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos()}})
+    let q = |v: f64| (v * 1e6).round() / 1e6;
+    json!({"position": {"x": mm(p.x), "y": mm(p.y), "z": z}, "orientation": {"x": 0.0, "y": 0.0, "z": q((yaw / 2.0).sin()), "w": q((yaw / 2.0).cos())}})
 }
 
 fn color(c: [f64; 4]) -> Value {
@@ -61,7 +77,7 @@ fn line(points: &[Vec2], z: f64, thickness: f64, c: [f64; 4], loop_: bool) -> Va
         "pose": pose(Vec2::zeros(), 0.0, 0.0),
         "thickness": thickness,
         "scale_invariant": false,
-        "points": points.iter().map(|p| json!({"x": p.x, "y": p.y, "z": z})).collect::<Vec<_>>(),
+        "points": points.iter().map(|p| json!({"x": mm(p.x), "y": mm(p.y), "z": z})).collect::<Vec<_>>(),
         "color": color(c),
         "colors": [],
         "indices": [],
@@ -154,7 +170,7 @@ pub fn write(path: &Path, scenario: &Scenario, trace: &Trace, cfg: &Config) -> a
     };
     put(&mut w, "/map", 0.0, &map_update(scenario))?;
     let mut scratch = Scratch::default();
-    let mut last_field: Option<(usize, Value)> = None;
+    let every = field_every(trace.dt);
     for (k, s) in trace.steps.iter().enumerate() {
         let t = s.t;
         let agents: Vec<Value> = scenario
@@ -180,29 +196,17 @@ pub fn write(path: &Path, scenario: &Scenario, trace: &Trace, cfg: &Config) -> a
         let plan =
             entity(t, "plan", vec![], vec![line(&trace.plans[k], 0.1, 0.3, [0.0, 1.0, 1.0, 1.0], false)], vec![]);
         put(&mut w, "/plan", t, &replace_all(t, vec![plan]))?;
-        // The field changes only when the ego replans: reuse the last grid until then.
-        let key = s.perception.unwrap_or(usize::MAX - k);
-        let field = match &last_field {
-            Some((kk, v)) if *kk == key => {
-                let mut v = v.clone();
-                v["timestamp"] = time(t);
-                v
-            }
-            _ => {
-                let fresh;
-                let p = match trace.perception_at(k) {
-                    Some(p) => p,
-                    None => {
-                        fresh = Perception::observe(scenario, &scenario.agents, t, cfg, None);
-                        &fresh
-                    }
-                };
-                let v = field_grid(t, p, c, &mut scratch);
-                last_field = Some((key, v.clone()));
-                v
-            }
-        };
-        put(&mut w, "/field", t, &field)?;
+        if k % every == 0 {
+            let fresh;
+            let p = match trace.perception_at(k) {
+                Some(p) => p,
+                None => {
+                    fresh = Perception::observe(scenario, &scenario.agents, t, cfg, None);
+                    &fresh
+                }
+            };
+            put(&mut w, "/field", t, &field_grid(t, p, c, &mut scratch))?;
+        }
         let state = json!({
             "timestamp": time(t), "t": t, "speed": s.state.v, "acceleration": s.accel, "steering": s.state.steer,
             "risk": s.risk, "agent_risk": s.agent_risk,

@@ -570,11 +570,19 @@ fn replay_writes_a_foxglove_recording() {
             want("/plan", "foxglove.SceneUpdate"),
         ]
     );
+    let csv = std::fs::read_to_string(dir.join("steps.csv")).unwrap();
+    let times: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    let every = planner::record::field_every(times[1] - times[0]);
+    assert_eq!(every, 5, "a field every 0.5 s of the 0.1 s steps");
+    let mut field_times = Vec::new();
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
     let mut grid_ok = false;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        if m.channel.topic == "/field" {
+            field_times.push(m.log_time);
+        }
         let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON messages");
         let schema = m.channel.schema.as_ref().unwrap();
         let sv: serde_json::Value = serde_json::from_slice(&schema.data).expect("JSON schemas");
@@ -598,9 +606,14 @@ fn replay_writes_a_foxglove_recording() {
     }
     assert!(grid_ok);
     assert_eq!(counts["/map"], 1);
-    for t in ["/agents", "/ego", "/plan", "/field", "/ego/state"] {
+    for t in ["/agents", "/ego", "/plan", "/ego/state"] {
         assert_eq!(counts[t], steps, "{t}: one message per step");
     }
+    // The field every fifth step, from the first.
+    let want: Vec<u64> = times.iter().step_by(every).map(|t| (t * 1e9).round() as u64).collect();
+    assert_eq!(field_times, want, "/field: at 0, 0.5, 1, ... s");
+    eprintln!("cut_in.mcap: {} bytes, {steps} steps, {} fields", bytes.len(), field_times.len());
+    assert!(bytes.len() < 3_000_000, "the 8 s cut-in's recording is {} bytes", bytes.len());
     // The same run writes the same bytes.
     let again = dir.join("again.mcap");
     run(&[
