@@ -71,5 +71,5 @@ pub fn render(
         draw_colorbars(&side, scales, &mut pending)?;
         root.present().map_err(pe)?;
     }
-    Ok(splice(&svg, &pending))
+    Ok(super::halo_labels(&splice(&svg, &pending)))
 }

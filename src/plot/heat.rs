@@ -3,6 +3,7 @@
 //! extent fitted to the road and the agents.
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::raster::{placeholder, Pending, Raster, Window};
 use super::{colormap, pe, MapChart};
@@ -171,13 +172,17 @@ fn bar(
 ) -> anyhow::Result<()> {
     let top = vmax.max(1e-9);
     let (lo, hi) = if sqrt { (0.0, top.sqrt()) } else { (0.0, top) };
+    // The title with room below it for the top tick label (a chart caption sits on it).
+    let (aw, _) = area.dim_in_pixel();
+    let centre = Pos::new(HPos::Center, VPos::Top);
+    area.draw(&Text::new(title, (aw as i32 / 2, 6), ("sans-serif", 13).into_font().color(&BLACK).pos(centre)))
+        .map_err(pe)?;
     let mut chart = ChartBuilder::on(area)
-        .margin_top(8)
+        .margin_top(30)
         .margin_bottom(12)
         .margin_right(52)
         .margin_left(4)
         .y_label_area_size(44)
-        .caption(title, ("sans-serif", 13))
         .build_cartesian_2d(0.0..1.0, lo..hi)
         .map_err(pe)?;
     let digits = if top < 10.0 {

@@ -257,6 +257,22 @@ pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego, view: &Aabb) -> anyhow:
     Ok(())
 }
 
+/// The label colours drawn over the map (agents' ids, the ego, the goal).
+const MAP_LABELS: [&str; 3] = ["#FFFFFF", "#00FF8C", "#FFC828"];
+
+/// Gives the map labels of a finished SVG a dark outline under their fill, so that they stay
+/// readable over bright heat, footprints and each other (plotters' text has no stroke).
+pub fn halo_labels(svg: &str) -> String {
+    let mut out = svg.to_string();
+    for c in MAP_LABELS {
+        out = out.replace(
+            &format!(r#"fill="{c}">"#),
+            &format!(r##"fill="{c}" stroke="#000000" stroke-opacity="0.75" stroke-width="2.5" paint-order="stroke">"##),
+        );
+    }
+    out
+}
+
 /// A time-series panel: `y` against `t` with a title and unit.
 pub fn time_panel(
     area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,

@@ -89,5 +89,5 @@ pub fn render(
         panel(&rows[3], "footprint risk (peak sample)", "risk", &t, &plan.peak_risk, RGBColor(150, 30, 150))?;
         root.present().map_err(pe)?;
     }
-    Ok(splice(&svg, &pending))
+    Ok(super::halo_labels(&splice(&svg, &pending)))
 }

@@ -200,14 +200,8 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace, extent: Optio
                 "closest approach: {:.2} m to {} at {:.1} s",
                 trace.steps[k].min_distance, a.id, trace.steps[k].t
             );
-            let mid = (c + s.pos) / 2.0;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{:.1} m @ {:.1} s", trace.steps[k].min_distance, trace.steps[k].t),
-                    (mid.x + 1.0, mid.y - 1.0),
-                    ("sans-serif", 12).into_font().color(&red),
-                )))
-                .map_err(pe)?;
+            // The distance and time are in the legend: a red label over the footprints there
+            // was unreadable.
         }
         if let Some(col) = &report.collision {
             if let Some(s) = trace.steps.iter().find(|s| (s.t - col.t).abs() < 1e-9) {
@@ -235,7 +229,7 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace, extent: Optio
         )?;
         root.present().map_err(pe)?;
     }
-    Ok(splice(&svg, &pending))
+    Ok(super::halo_labels(&splice(&svg, &pending)))
 }
 
 /// The time legend: one swatch per sampled time, and what the outlines mean.
