@@ -157,6 +157,8 @@ pub fn render(
     let px = (900.0 / w).min(560.0 / h).max((760.0 / w).min(720.0 / h));
     let (mw, mh) = (w * px, h * px);
     let total_w = mw.max(760.0);
+    // A map narrower than the panels is centred above them.
+    let dx = (total_w - mw) / 2.0;
     let total_h = TOP + mh + PANEL_H + 10.0;
     let mut svg = String::new();
     let _ = write!(
@@ -182,10 +184,11 @@ pub fn render(
     // container of its own, which players seeking the animation do not move.
     let _ = write!(
         svg,
-        r#"<defs><clipPath id="map-clip"><rect x="0" y="{}" width="{}" height="{}"/></clipPath></defs><g clip-path="url(#map-clip)"><g transform="translate(0,{})">"#,
+        r#"<defs><clipPath id="map-clip"><rect x="0" y="{}" width="{}" height="{}"/></clipPath></defs><g transform="translate({},0)"><g clip-path="url(#map-clip)"><g transform="translate(0,{})">"#,
         f(TOP),
         f(mw),
         f(mh),
+        f(dx),
         f(TOP)
     );
     let inside = drivable_mask(&scenario.map, grid);
@@ -203,9 +206,9 @@ pub fn render(
                 cells.min.y,
                 cells.max.x,
                 cells.max.y,
-                f(ix),
+                f(ix + dx),
                 f(iy),
-                f(ix + iw),
+                f(ix + dx + iw),
                 f(iy + ih)
             ),
             1
@@ -266,7 +269,7 @@ pub fn render(
     let ego: Vec<Option<(Vec2, f64)>> =
         trace.steps.iter().map(|s| Some((s.state.pose.centre(&trace.body), s.state.pose.yaw))).collect();
     moving_box(&mut svg, &ego, (trace.footprint.length, trace.footprint.width), "#00ff8c", "ego", px, dur, "ego");
-    svg.push_str("</g></g>");
+    svg.push_str("</g></g></g>");
     // The clock: one label per step, each visible during its own step.
     for (k, s) in trace.steps.iter().enumerate() {
         let _ = write!(

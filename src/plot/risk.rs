@@ -54,8 +54,9 @@ pub fn render(
             let (bars, side) = rest.split_horizontally(bar_w);
             (main, bars, side)
         };
-        let mut chart =
-            map_chart(&main, &view, &format!("{}: risk at t = {t:.1} s (flagged actors boxed)", scenario.name))?;
+        let boxed =
+            if frames[k].actors.iter().any(|a| a.flagged) { "flagged actors boxed in red" } else { "no actor flagged" };
+        let mut chart = map_chart(&main, &view, &format!("{}: risk at t = {t:.1} s ({})", scenario.name, boxed))?;
         let scales = draw_field(&mut chart, layers, &inside, &view, &mut pending)?;
         draw_map(&mut chart, &scenario.map, &view)?;
         draw_agents(&mut chart, &scenario.agents, &[], t, &view)?;
