@@ -3,6 +3,7 @@
 //! extent fitted to the road and the agents.
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::raster::{placeholder, Pending, Raster, Window};
 use super::{colormap, pe, MapChart};
@@ -125,14 +126,17 @@ pub fn extent_of(e: [f64; 4]) -> Aabb {
 }
 
 /// Colour bars for the agents' risk (square-root scale, 0 to `scales.heat`) and the road field
-/// (grey, 0 to `scales.road`) in `area`.
+/// (grey, 0 to `scales.road`) in `area`, one above the other or, in an area at least 280 px
+/// wide, side by side.
 pub fn draw_colorbars(
     area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
     scales: Scales,
     pending: &mut Vec<Pending>,
 ) -> anyhow::Result<()> {
-    let (_, h) = area.dim_in_pixel();
-    let (top, bottom) = area.split_vertically((h as f64 * 0.62) as u32);
+    // Stacked in a narrow column, side by side in a wide cell.
+    let (w, h) = area.dim_in_pixel();
+    let (top, bottom) =
+        if w >= 280 { area.split_horizontally(w / 2) } else { area.split_vertically((h as f64 * 0.62) as u32) };
     let n = 128;
     let heat = {
         let mut r = Raster::new(1, n);
@@ -168,13 +172,17 @@ fn bar(
 ) -> anyhow::Result<()> {
     let top = vmax.max(1e-9);
     let (lo, hi) = if sqrt { (0.0, top.sqrt()) } else { (0.0, top) };
+    // The title with room below it for the top tick label (a chart caption sits on it).
+    let (aw, _) = area.dim_in_pixel();
+    let centre = Pos::new(HPos::Center, VPos::Top);
+    area.draw(&Text::new(title, (aw as i32 / 2, 6), ("sans-serif", 13).into_font().color(&BLACK).pos(centre)))
+        .map_err(pe)?;
     let mut chart = ChartBuilder::on(area)
-        .margin_top(8)
+        .margin_top(30)
         .margin_bottom(12)
         .margin_right(52)
         .margin_left(4)
         .y_label_area_size(44)
-        .caption(title, ("sans-serif", 13))
         .build_cartesian_2d(0.0..1.0, lo..hi)
         .map_err(pe)?;
     let digits = if top < 10.0 {

@@ -33,6 +33,21 @@ pub fn view_size(extent: &Aabb, long_px: f64) -> (u32, u32) {
     ((w * scale).round() as u32, (h * scale).round() as u32)
 }
 
+/// Pixel size of a map view of `extent` with equal axis scales: `long_px` on its longer side,
+/// grown (up to `max_w` wide) until it is `fill_h` tall, so that a map beside a column of panels
+/// `fill_h` tall leaves no blank below it.
+pub fn view_size_filling(extent: &Aabb, long_px: f64, fill_h: f64, max_w: f64) -> (u32, u32) {
+    let (w, h) = (extent.max.x - extent.min.x, extent.max.y - extent.min.y);
+    let scale = (long_px / w.max(h)).max((fill_h / h).min(max_w / w));
+    ((w * scale).round() as u32, (h * scale).round() as u32)
+}
+
+/// Whether a map view of `extent` is at least `ratio` times as wide as tall: such a map goes
+/// above its panels, not beside them (beside them it would leave a blank below it).
+pub fn is_wide(extent: &Aabb, ratio: f64) -> bool {
+    extent.max.x - extent.min.x > ratio * (extent.max.y - extent.min.y)
+}
+
 /// A perceptually ordered colour map (dark blue - purple - orange - yellow), t in [0, 1].
 pub fn colormap(t: f64) -> RGBColor {
     const STOPS: [(f64, [f64; 3]); 6] = [
@@ -132,6 +147,19 @@ pub fn class_color(c: AgentClass) -> RGBColor {
     }
 }
 
+/// Distinct line colours for series of several actors (Tableau 10 without its grey and its red,
+/// which would read as a threshold or a flag), readable on white.
+pub const SERIES: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 pub fn closed(corners: &[Vec2]) -> Vec<(f64, f64)> {
     let mut v: Vec<(f64, f64)> = corners.iter().map(|p| (p.x, p.y)).collect();
     v.push(v[0]);
@@ -227,6 +255,22 @@ pub fn draw_ego(chart: &mut MapChart<'_, '_>, ego: &Ego, view: &Aabb) -> anyhow:
         )))
         .map_err(pe)?;
     Ok(())
+}
+
+/// The label colours drawn over the map (agents' ids, the ego, the goal).
+const MAP_LABELS: [&str; 3] = ["#FFFFFF", "#00FF8C", "#FFC828"];
+
+/// Gives the map labels of a finished SVG a dark outline under their fill, so that they stay
+/// readable over bright heat, footprints and each other (plotters' text has no stroke).
+pub fn halo_labels(svg: &str) -> String {
+    let mut out = svg.to_string();
+    for c in MAP_LABELS {
+        out = out.replace(
+            &format!(r#"fill="{c}">"#),
+            &format!(r##"fill="{c}" stroke="#000000" stroke-opacity="0.75" stroke-width="2.5" paint-order="stroke">"##),
+        );
+    }
+    out
 }
 
 /// A time-series panel: `y` against `t` with a title and unit.
