@@ -119,11 +119,11 @@ fn a_stratified_corpus_subset_runs_and_passes_the_reference_checks() {
             failed.push(format!("{}: {checks}", r["scenario"]));
         }
     }
-    // The floor measured when the subset was introduced (22 of 28 accepted by the checker; the
-    // rest leave the road boundary, collide or are not KS-feasible, see the README): a change that
+    // The measured floor (23 of 28 accepted by the checker since the corridor holds the corners;
+    // 22 before; the rest leave the road boundary or collide, see the README): a change that
     // loses one fails here.
     assert!(
-        failed.len() <= 6,
+        failed.len() <= 5,
         "{} of {} rejected by the reference checker:\n{}",
         failed.len(),
         rows.len(),
