@@ -71,7 +71,8 @@ impl Aabb {
     }
 }
 
-/// A polyline with cumulative arc length; consecutive duplicate points are removed.
+/// A polyline with cumulative arc length; consecutive duplicate points are removed. It has at
+/// least two distinct points: `Polyline::new`, the only constructor, refuses fewer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polyline {
     points: Vec<Vec2>,
@@ -108,9 +109,11 @@ impl Polyline {
             return None;
         }
         let mut s = Vec::with_capacity(pts.len());
-        s.push(0.0);
+        let mut along = 0.0;
+        s.push(along);
         for w in pts.windows(2) {
-            s.push(s.last().unwrap() + (w[1] - w[0]).norm());
+            along += (w[1] - w[0]).norm();
+            s.push(along);
         }
         Some(Self { points: pts, s })
     }
@@ -123,13 +126,13 @@ impl Polyline {
         &self.s
     }
     pub fn length(&self) -> f64 {
-        *self.s.last().unwrap()
+        *self.s.last().expect("a polyline has at least two points (`Polyline::new`)")
     }
     pub fn first(&self) -> Vec2 {
         self.points[0]
     }
     pub fn last(&self) -> Vec2 {
-        *self.points.last().unwrap()
+        *self.points.last().expect("a polyline has at least two points (`Polyline::new`)")
     }
 
     /// Segment index containing arc length `s` (clamped to the polyline).
@@ -160,8 +163,21 @@ impl Polyline {
 
     /// Nearest point on the polyline (clamped to its ends).
     pub fn project(&self, p: Vec2) -> Projection {
-        let mut best = (f64::INFINITY, 0usize, 0.0);
-        for i in 0..self.points.len() - 1 {
+        self.project_segments(p, 0, self.points.len() - 1)
+    }
+
+    /// Nearest point on the part of the polyline between arc lengths `s_lo` and `s_hi` (the
+    /// segments reaching into that range): a point known to lie near a station projects without
+    /// testing the whole line, and cannot jump to another part of a line that comes back near it.
+    pub fn project_within(&self, p: Vec2, s_lo: f64, s_hi: f64) -> Projection {
+        let (a, b) = (self.segment_at(s_lo), self.segment_at(s_hi));
+        self.project_segments(p, a.min(b), a.max(b) + 1)
+    }
+
+    /// Nearest point on segments `first..end`.
+    fn project_segments(&self, p: Vec2, first: usize, end: usize) -> Projection {
+        let mut best = (f64::INFINITY, first, 0.0);
+        for i in first..end {
             let a = self.points[i];
             let ab = self.points[i + 1] - a;
             let len = self.s[i + 1] - self.s[i];

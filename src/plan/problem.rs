@@ -193,7 +193,8 @@ impl Problem<'_> {
                 for (lx, ly) in [(off + hl, hw), (off + hl, -hw), (off - hl, hw), (off - hl, -hw)] {
                     let q = Vec2::new(x[0] + c * lx - sn * ly, x[1] + sn * lx + c * ly);
                     let dq_dyaw = Vec2::new(-sn * lx - c * ly, c * lx - sn * ly);
-                    let rq = self.profile.project(q);
+                    // A corner lies within half the footprint's diagonal of the centre.
+                    let rq = self.profile.project_near(q, s, hl + hw + 1.0);
                     let eq = rq.normal.dot(&(q - rq.point));
                     let eg = Vector3::new(rq.normal.x, rq.normal.y, rq.normal.dot(&dq_dyaw));
                     let sg = if rq.interior {

@@ -121,7 +121,16 @@ impl RouteProfile {
 
     /// Projects `p` onto the reference.
     pub fn project(&self, p: Vec2) -> RoutePoint {
-        let pr = self.reference.project(p);
+        self.route_point(self.reference.project(p))
+    }
+
+    /// Projects `p` onto the reference within `reach` of station `s` (a point near one already
+    /// projected, e.g. a footprint corner near its centre).
+    pub fn project_near(&self, p: Vec2, s: f64, reach: f64) -> RoutePoint {
+        self.route_point(self.reference.project_within(p, s - reach, s + reach))
+    }
+
+    fn route_point(&self, pr: crate::geometry::Projection) -> RoutePoint {
         let tangent = self.reference.tangent_at(pr.s);
         RoutePoint {
             s: pr.s,
