@@ -16,7 +16,7 @@ pub fn straightest(map: &Map, start: usize, length: f64) -> Vec<usize> {
     let mut route = vec![start];
     let mut covered = map.lanes[start].centerline.length();
     while covered < length {
-        let last = *route.last().unwrap();
+        let last = *route.last().expect("the route starts with its start lane");
         let turn = |j: usize| wrap_angle(end_heading(j) - end_heading(last)).abs();
         let next = map.lanes[last]
             .successors

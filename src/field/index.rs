@@ -96,8 +96,7 @@ impl SegmentIndex {
         let items = &self.items[self.start[b] as usize..self.start[b + 1] as usize];
         let mut current: Option<(u32, Foot)> = None;
         for &(t, k) in items {
-            if current.is_some_and(|(ct, _)| ct != t) {
-                let (ct, foot) = current.take().unwrap();
+            if let Some((ct, foot)) = current.take_if(|(ct, _)| *ct != t) {
                 f(ct as usize, &foot);
             }
             if let Some((along, d2)) = self.segs[k as usize].foot(p) {

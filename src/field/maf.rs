@@ -109,7 +109,12 @@ impl ModeField {
         let mut speeds: Vec<f64> = Vec::with_capacity(mode.points.len());
         for mp in &mode.points {
             match pts.last() {
-                Some(q) if (mp.pos - q).norm() < 1e-3 => *speeds.last_mut().unwrap() = mp.v,
+                Some(q) if (mp.pos - q).norm() < 1e-3 => {
+                    // `speeds` grows with `pts`: the point kept has a speed to replace.
+                    if let Some(v) = speeds.last_mut() {
+                        *v = mp.v;
+                    }
+                }
                 _ => {
                     pts.push(mp.pos);
                     speeds.push(mp.v);

@@ -94,7 +94,8 @@ pub(crate) fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
                 Polyline::new(pts)
                     .ok_or_else(|| src.error(&format!("{path}.connect"), "the connected ends coincide"))?
             } else {
-                let (lb, rb) = bounds.as_ref().unwrap();
+                let (lb, rb) =
+                    bounds.as_ref().expect("without centerline or connect, `given` required both boundaries");
                 Polyline::new(midline(lb, rb).0)
                     .ok_or_else(|| src.error(&path, "left and right boundaries give a degenerate centerline"))?
             };
@@ -109,9 +110,10 @@ pub(crate) fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
                     (w, lane_polygon(&centerline, w))
                 }
                 (None, None) if l.connect.is_some() => {
-                    let [a, b] = l.connect.as_ref().unwrap();
-                    let w =
-                        (geo[index[a.as_str()]].as_ref().unwrap().1 + geo[index[b.as_str()]].as_ref().unwrap().1) / 2.0;
+                    // The centerline's branch above looked both lanes up and required their geometry.
+                    let [a, b] = l.connect.as_ref().expect("the match arm's guard");
+                    let width = |id: &String| geo[index[id.as_str()]].as_ref().map_or(0.0, |g| g.1);
+                    let w = (width(a) + width(b)) / 2.0;
                     (w, lane_polygon(&centerline, w))
                 }
                 (Some(_), Some(_)) => {

@@ -104,10 +104,11 @@ impl Bicycle {
     /// States from `x0` under `inputs`, `inputs.len() + 1` of them.
     pub fn rollout(&self, x0: &State, inputs: &[Input], h: f64) -> Vec<State> {
         let mut out = Vec::with_capacity(inputs.len() + 1);
-        out.push(*x0);
+        let mut x = *x0;
+        out.push(x);
         for u in inputs {
-            let next = self.step(out.last().unwrap(), u, h);
-            out.push(next);
+            x = self.step(&x, u, h);
+            out.push(x);
         }
         out
     }

@@ -59,7 +59,7 @@ impl Obstacles {
 /// motion, or `fallback` where the mode stands still.
 fn pose_at(m: &crate::predict::Mode, t: f64, fallback: f64) -> Option<(Vec2, f64)> {
     let pts = &m.points;
-    if pts.is_empty() || t > pts.last().unwrap().t + 1e-9 {
+    if pts.last().is_none_or(|last| t > last.t + 1e-9) {
         return None;
     }
     let i = pts.partition_point(|p| p.t <= t).clamp(1, pts.len().max(2) - 1);

@@ -184,7 +184,7 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace, extent: Optio
             .map_err(pe)?;
         let mut closest_text = "no agents".to_string();
         if let Some((k, i)) = closest_approach(trace) {
-            let s = trace.agents[k][i].expect("present");
+            let s = trace.agents[k][i].expect("the closest approach is to an agent present at that step");
             let a = &scenario.agents[i];
             let red = RGBColor(255, 40, 40);
             let ego = trace.steps[k].state.pose.corners(&trace.body);

@@ -144,7 +144,7 @@ impl FilePredictions {
                         break;
                     }
                     let pos = v2(xy[0], xy[1]);
-                    let v = (pos - points.last().unwrap().pos).norm() / self.dt;
+                    let v = (pos - points.last().expect("starts with the observed point").pos).norm() / self.dt;
                     points.push(ModePoint { t, pos, v });
                 }
                 // The first speed is the observed one; later speeds from the point spacing.

@@ -29,7 +29,7 @@ fn sequences(map: &Map, lane: usize, s0: f64, need: f64) -> Vec<(Vec<usize>, f64
     let mut out = Vec::new();
     let mut stack = vec![(vec![lane], map.lanes[lane].centerline.length() - s0, 1.0)];
     while let Some((seq, covered, w)) = stack.pop() {
-        let last = &map.lanes[*seq.last().unwrap()];
+        let last = &map.lanes[*seq.last().expect("a sequence starts with its first lane")];
         let next: Vec<usize> = last.successors.iter().copied().filter(|j| !seq.contains(j)).collect();
         if covered >= need || next.is_empty() || out.len() + stack.len() >= MAX_SEQUENCES * 4 {
             out.push((seq, w));

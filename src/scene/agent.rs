@@ -54,26 +54,29 @@ pub struct AgentState {
     pub acc: f64,
 }
 
-/// A track: states with strictly increasing time.
+/// A track: states with strictly increasing time (the readers refuse an empty one; a companion
+/// ego's track is empty until it starts, and then is present nowhere).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
     pub states: Vec<AgentState>,
 }
 
 impl Track {
+    /// The first state's time (infinity for an empty track).
     pub fn start(&self) -> f64 {
-        self.states[0].t
+        self.states.first().map_or(f64::INFINITY, |s| s.t)
     }
+    /// The last state's time (minus infinity for an empty track).
     pub fn end(&self) -> f64 {
-        self.states.last().unwrap().t
+        self.states.last().map_or(f64::NEG_INFINITY, |s| s.t)
     }
 
     /// State at time `t` by linear interpolation (yaw along the shorter arc); `None` outside the
     /// track. A track of a single state is a static obstacle, present at every time.
     pub fn state_at(&self, t: f64) -> Option<AgentState> {
         const EPS: f64 = 1e-9;
-        if self.states.len() == 1 {
-            return Some(AgentState { t, ..self.states[0] });
+        if let [only] = self.states.as_slice() {
+            return Some(AgentState { t, ..*only });
         }
         if t < self.start() - EPS || t > self.end() + EPS {
             return None;
@@ -83,7 +86,7 @@ impl Track {
             return Some(self.states[0]);
         }
         if i >= self.states.len() {
-            return Some(*self.states.last().unwrap());
+            return self.states.last().copied();
         }
         let (a, b) = (&self.states[i - 1], &self.states[i]);
         let w = (t - a.t) / (b.t - a.t);

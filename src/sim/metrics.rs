@@ -176,7 +176,7 @@ fn percentiles(mut v: Vec<f64>) -> Percentiles {
     }
     v.sort_by(f64::total_cmp);
     let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    Percentiles { p50: at(0.5), p95: at(0.95), max: *v.last().unwrap() }
+    Percentiles { p50: at(0.5), p95: at(0.95), max: at(1.0) }
 }
 
 /// The wall-clock figures of a run that took `total_ms`.
