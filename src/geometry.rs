@@ -308,6 +308,20 @@ mod tests {
     use approx::assert_relative_eq;
 
     #[test]
+    fn projection_within_a_range_keeps_to_that_part_of_the_line() {
+        // A hairpin: out along y = 0, back along y = 3 (stations 0..20, 23..43).
+        let l = Polyline::new([v2(0.0, 0.0), v2(20.0, 0.0), v2(20.0, 3.0), v2(0.0, 3.0)]).unwrap();
+        let p = v2(10.0, 1.8);
+        // Nearest overall: the return leg; within 5 m of station 10: the outward leg.
+        assert_relative_eq!(l.project(p).s, 33.0, epsilon = 1e-9);
+        let near = l.project_within(p, 5.0, 15.0);
+        assert_relative_eq!(near.s, 10.0, epsilon = 1e-9);
+        assert_relative_eq!(near.d, 1.8, epsilon = 1e-9);
+        // The whole line as the range: the global projection.
+        assert_eq!(l.project_within(p, -1.0, 50.0), l.project(p));
+    }
+
+    #[test]
     fn projection_and_arc_length() {
         let pl = Polyline::new([v2(0.0, 0.0), v2(10.0, 0.0), v2(10.0, 10.0)]).unwrap();
         assert_relative_eq!(pl.length(), 20.0);
