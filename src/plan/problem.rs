@@ -190,6 +190,11 @@ impl Problem<'_> {
                     (self.footprint.length / 2.0, self.footprint.width / 2.0, self.footprint.center_offset);
                 let (c, sn) = (x[YAW].cos(), x[YAW].sin());
                 let mut worst = [(f64::NEG_INFINITY, Vector3::zeros()); 2];
+                // Where the road ends with the route, the corners also stay the margin short of
+                // its end (a longitudinal row, folded into the first row's worst case).
+                let reference = &self.profile.reference;
+                let road_end =
+                    self.profile.road_ends.then(|| (reference.last(), reference.tangent_at(reference.length())));
                 for (lx, ly) in [(off + hl, hw), (off + hl, -hw), (off - hl, hw), (off - hl, -hw)] {
                     let q = Vec2::new(x[0] + c * lx - sn * ly, x[1] + sn * lx + c * ly);
                     let dq_dyaw = Vec2::new(-sn * lx - c * ly, c * lx - sn * ly);
@@ -208,6 +213,14 @@ impl Problem<'_> {
                     for (w, r) in worst.iter_mut().zip(rows) {
                         if r.0 > w.0 {
                             *w = r;
+                        }
+                    }
+                    // Only near the end: on a route that turns, points far before the end can lie
+                    // ahead of its tangent's normal plane.
+                    if let Some((end, t)) = road_end.filter(|_| rq.s >= reference.length() - (hl + hw + 1.0)) {
+                        let beyond = t.dot(&(q - end)) + m;
+                        if beyond > worst[0].0 {
+                            worst[0] = (beyond, Vector3::new(t.x, t.y, t.dot(&dq_dyaw)));
                         }
                     }
                 }

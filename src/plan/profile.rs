@@ -22,6 +22,9 @@ pub struct RouteProfile {
     pub right: Vec<f64>,
     /// Speed cap from curvature at each station [m/s].
     pub speed_cap: Vec<f64>,
+    /// Whether the road ends where the reference does (its last lane has no successor): the
+    /// corridor is closed there.
+    pub road_ends: bool,
 }
 
 /// Where a point projects onto the route.
@@ -81,7 +84,7 @@ impl RouteProfile {
             let reachable = (speed_cap[k + 1] * speed_cap[k + 1] + 2.0 * curve_decel * STEP).sqrt();
             speed_cap[k] = speed_cap[k].min(reachable);
         }
-        RouteProfile { reference: reference.clone(), left, right, speed_cap }
+        RouteProfile { reference: reference.clone(), left, right, speed_cap, road_ends }
     }
 
     /// The profile value at `s` (linear between stations, the last value beyond) and its slope.
