@@ -17,6 +17,7 @@ pub mod plot;
 pub mod predict;
 pub mod record;
 pub mod risk;
+pub mod rng;
 pub mod routing;
 pub mod scene;
 pub mod sim;

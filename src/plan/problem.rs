@@ -134,15 +134,9 @@ impl Problem<'_> {
         );
         let c = self.footprint.center(x[0], x[1], x[YAW]);
         let rp = self.profile.project(c);
-        let e = rp.normal.dot(&(c - rp.point));
         // dc/dyaw = offset * (-sin, cos).
         let dc_dyaw = Vec2::new(-x[YAW].sin(), x[YAW].cos()) * self.footprint.center_offset;
-        let e_grad = Vector3::new(rp.normal.x, rp.normal.y, rp.normal.dot(&dc_dyaw));
-        let s_grad = if rp.interior {
-            Vector3::new(rp.tangent.x, rp.tangent.y, rp.tangent.dot(&dc_dyaw))
-        } else {
-            Vector3::zeros()
-        };
+        let (e, e_grad, s_grad) = offset_and_station(&rp, c, dc_dyaw);
         let corridor = self.corridor(x, e, e_grad, rp.s, s_grad);
         let yaw_ref = x[YAW] + wrap_angle(rp.heading - x[YAW]);
         let (keep_out, intrusion) = self.keep_out(k, x);
@@ -190,23 +184,21 @@ impl Problem<'_> {
                     (self.footprint.length / 2.0, self.footprint.width / 2.0, self.footprint.center_offset);
                 let (c, sn) = (x[YAW].cos(), x[YAW].sin());
                 let mut worst = [(f64::NEG_INFINITY, Vector3::zeros()); 2];
+                // A corner lies within half the footprint's diagonal of the centre.
+                let reach = hl + hw + 1.0;
                 // Where the road ends with the route, the corners also stay the margin short of
-                // its end (a longitudinal row, folded into the first row's worst case).
+                // its end (a longitudinal row, folded into the first row's worst case), tested only
+                // near the end: on a route that turns, points far before the end can lie ahead of
+                // its tangent's normal plane.
                 let reference = &self.profile.reference;
+                let near_end = reference.length() - reach;
                 let road_end =
                     self.profile.road_ends.then(|| (reference.last(), reference.tangent_at(reference.length())));
                 for (lx, ly) in [(off + hl, hw), (off + hl, -hw), (off - hl, hw), (off - hl, -hw)] {
                     let q = Vec2::new(x[0] + c * lx - sn * ly, x[1] + sn * lx + c * ly);
                     let dq_dyaw = Vec2::new(-sn * lx - c * ly, c * lx - sn * ly);
-                    // A corner lies within half the footprint's diagonal of the centre.
-                    let rq = self.profile.project_near(q, s, hl + hw + 1.0);
-                    let eq = rq.normal.dot(&(q - rq.point));
-                    let eg = Vector3::new(rq.normal.x, rq.normal.y, rq.normal.dot(&dq_dyaw));
-                    let sg = if rq.interior {
-                        Vector3::new(rq.tangent.x, rq.tangent.y, rq.tangent.dot(&dq_dyaw))
-                    } else {
-                        Vector3::zeros()
-                    };
+                    let rq = self.profile.project_near(q, s, reach);
+                    let (eq, eg, sg) = offset_and_station(&rq, q, dq_dyaw);
                     // e - (left(s) - margin) <= 0 and (right(s) + margin) - e <= 0.
                     let ((left, dl), (right, dr)) = self.profile.extents_slope(rq.s);
                     let rows = [(eq - (left - m), eg - sg * dl), ((right + m) - eq, sg * dr - eg)];
@@ -215,9 +207,7 @@ impl Problem<'_> {
                             *w = r;
                         }
                     }
-                    // Only near the end: on a route that turns, points far before the end can lie
-                    // ahead of its tangent's normal plane.
-                    if let Some((end, t)) = road_end.filter(|_| rq.s >= reference.length() - (hl + hw + 1.0)) {
+                    if let Some((end, t)) = road_end.filter(|_| rq.s >= near_end) {
                         let beyond = t.dot(&(q - end)) + m;
                         if beyond > worst[0].0 {
                             worst[0] = (beyond, Vector3::new(t.x, t.y, t.dot(&dq_dyaw)));
@@ -276,4 +266,15 @@ impl Problem<'_> {
         }
         notes
     }
+}
+
+/// A point `q`'s lateral offset from the route at its projection `rp`, with the gradients in
+/// (x, y, yaw) of that offset and of its station; `dq_dyaw` is how `q` moves with the yaw. At a
+/// vertex (not `interior`) the station does not move.
+fn offset_and_station(rp: &RoutePoint, q: Vec2, dq_dyaw: Vec2) -> (f64, Vector3<f64>, Vector3<f64>) {
+    let e = rp.normal.dot(&(q - rp.point));
+    let e_grad = Vector3::new(rp.normal.x, rp.normal.y, rp.normal.dot(&dq_dyaw));
+    let s_grad =
+        if rp.interior { Vector3::new(rp.tangent.x, rp.tangent.y, rp.tangent.dot(&dq_dyaw)) } else { Vector3::zeros() };
+    (e, e_grad, s_grad)
 }

@@ -58,9 +58,15 @@ pub fn colormap(t: f64) -> RGBColor {
         (0.8, [244.0, 136.0, 73.0]),
         (1.0, [240.0, 249.0, 33.0]),
     ];
+    ramp(&STOPS, t)
+}
+
+/// The colour at `t` in [0, 1] (clamped; not finite gives the first) of a ramp linear between
+/// `stops` (position, RGB), whose positions rise from 0 to 1.
+pub fn ramp(stops: &[(f64, [f64; 3])], t: f64) -> RGBColor {
     let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
-    let k = STOPS.iter().position(|s| s.0 >= t).unwrap_or(5).max(1);
-    let ((t0, c0), (t1, c1)) = (STOPS[k - 1], STOPS[k]);
+    let k = stops.iter().position(|s| s.0 >= t).unwrap_or(stops.len() - 1).max(1);
+    let ((t0, c0), (t1, c1)) = (stops[k - 1], stops[k]);
     let w = (t - t0) / (t1 - t0);
     let c = |i: usize| (c0[i] + (c1[i] - c0[i]) * w).round() as u8;
     RGBColor(c(0), c(1), c(2))

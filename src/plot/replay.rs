@@ -22,12 +22,7 @@ pub fn time_color(s: f64) -> RGBColor {
         (0.75, [94.0, 201.0, 98.0]),
         (1.0, [253.0, 231.0, 37.0]),
     ];
-    let s = if s.is_finite() { s.clamp(0.0, 1.0) } else { 0.0 };
-    let k = STOPS.iter().position(|p| p.0 >= s).unwrap_or(4).max(1);
-    let ((s0, c0), (s1, c1)) = (STOPS[k - 1], STOPS[k]);
-    let w = (s - s0) / (s1 - s0);
-    let c = |i: usize| (c0[i] + (c1[i] - c0[i]) * w).round() as u8;
-    RGBColor(c(0), c(1), c(2))
+    super::ramp(&STOPS, s)
 }
 
 /// The steps drawn: every `interval` seconds from 0 (at most about eleven of them).

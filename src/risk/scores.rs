@@ -32,19 +32,14 @@ pub struct ScenarioScores {
 
 /// A SplitMix64 hash of the inputs, as a uniform number in [0, 1).
 fn uniform(seed: u64, parts: &[&str]) -> f64 {
-    let mut h = seed ^ 0x9E37_79B9_7F4A_7C15;
+    let mut h = seed ^ crate::rng::GOLDEN;
     for p in parts {
         for b in p.bytes() {
             h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
         }
         h = h.rotate_left(17) ^ 0xA5;
     }
-    h = h.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = h;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64
+    crate::rng::unit(crate::rng::mix(h.wrapping_add(crate::rng::GOLDEN)))
 }
 
 /// Frame competition: each score times (score / the frame's largest)^`w`.

@@ -67,27 +67,12 @@ impl Planning {
     }
 }
 
-/// A small deterministic random generator (SplitMix64) for property tests.
-pub struct Rng(u64);
+/// The library's seeded generator, with a point sampler for property tests.
+pub use planner::rng::Rng;
 
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [a, b).
-    pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn point(&mut self, min: Vec2, max: Vec2) -> Vec2 {
-        v2(self.uniform(min.x, max.x), self.uniform(min.y, max.y))
-    }
+/// A point uniform in the box `min`..`max`.
+pub fn point(rng: &mut Rng, min: Vec2, max: Vec2) -> Vec2 {
+    v2(rng.uniform(min.x, max.x), rng.uniform(min.y, max.y))
 }
 
 /// Central finite-difference gradient of `f` at `p`.

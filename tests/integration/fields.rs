@@ -8,7 +8,7 @@ use planner::geometry::{v2, Polyline, Vec2};
 use planner::predict::{predict_all, Mode, ModePoint};
 use planner::scene::{AgentClass, AgentState};
 
-use crate::common::{fd_grad, scenario, Rng};
+use crate::common::{fd_grad, point, scenario, Rng};
 
 /// A mode along `pts` (resampled to 61 points) with speeds `v(t)`.
 fn mode_along(pts: &[Vec2], v: impl Fn(f64) -> f64) -> Mode {
@@ -74,7 +74,7 @@ fn maf_properties_over_random_modes() {
         };
         let b = f.tube.aabb().expanded(5.0);
         for _ in 0..200 {
-            let q = rng.point(b.min, b.max);
+            let q = point(&mut rng, b.min, b.max);
             let v = f.value(q);
             assert!(v.is_finite() && v >= 0.0);
         }
@@ -138,7 +138,7 @@ fn maf_gradient_matches_finite_differences() {
         let f = ModeField::new(&curved_mode(&mut rng), 1500.0, 1.0, &p).unwrap();
         let b = f.tube.aabb();
         for _ in 0..100 {
-            let q = rng.point(b.min, b.max);
+            let q = point(&mut rng, b.min, b.max);
             let (v, g) = f.value_grad(q);
             if v < 1e-3 {
                 continue;
@@ -174,7 +174,7 @@ fn vrf_properties_and_gradient() {
         let vel = v2(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
         let f = VrfField::new(&walker(vel, yaw), AgentClass::Pedestrian, &p);
         for _ in 0..50 {
-            let q = rng.point(v2(-20.0, -20.0), v2(20.0, 20.0));
+            let q = point(&mut rng, v2(-20.0, -20.0), v2(20.0, 20.0));
             let (v, g) = f.value_grad(q);
             assert!(v.is_finite() && v > 0.0 && v <= p.h);
             let fd = fd_grad(|x| f.value(x), q, 1e-6);
@@ -256,7 +256,7 @@ fn rpf_gradient_matches_finite_differences() {
     let mut rng = Rng::new(2);
     let mut checked = 0;
     for _ in 0..4000 {
-        let q = rng.point(v2(-30.0, -30.0), v2(30.0, 30.0));
+        let q = point(&mut rng, v2(-30.0, -30.0), v2(30.0, 30.0));
         let h = 1e-6;
         let (v, g) = rpf.value_grad(q);
         let fd = fd_grad(|x| rpf.value(x), q, h);
@@ -310,7 +310,7 @@ fn scene_gradient_matches_finite_differences() {
     let mut checked = 0;
     let c = sc.ego.start_centre();
     for _ in 0..3000 {
-        let q = rng.point(c + v2(-10.0, -4.0), c + v2(60.0, 4.0));
+        let q = point(&mut rng, c + v2(-10.0, -4.0), c + v2(60.0, 4.0));
         let h = 1e-6;
         let v = f.value(q);
         let smooth = [v2(h, 0.0), v2(0.0, h)]
@@ -334,7 +334,7 @@ fn per_agent_components_are_addressable_and_sum_to_the_scene() {
     assert_eq!(f.agents.len(), sc.agents.len());
     let mut rng = Rng::new(8);
     for _ in 0..200 {
-        let q = rng.point(v2(-20.0, -12.0), v2(80.0, 8.0));
+        let q = point(&mut rng, v2(-20.0, -12.0), v2(80.0, 8.0));
         let parts: f64 = f.agents.iter().map(|a| a.value(q)).sum::<f64>() + f.road.as_ref().unwrap().value(q);
         assert!((parts - f.value(q)).abs() < 1e-9 * (1.0 + parts));
     }
