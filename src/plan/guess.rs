@@ -6,7 +6,7 @@
 use super::model::{Input, V, YAW};
 use super::problem::Problem;
 use super::trajectory::Trajectory;
-use crate::geometry::{wrap_angle, Vec2};
+use crate::geometry::{left_normal, wrap_angle, Vec2};
 
 /// Speed behaviour of the route follower.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +25,12 @@ impl Problem<'_> {
     /// Inputs of the route follower: pure pursuit on the reference and a proportional speed
     /// controller toward the target.
     pub fn follow_route(&self, target: SpeedTarget) -> Vec<Input> {
+        self.follow_offset_route(target, 0.0)
+    }
+
+    /// The route follower on the reference shifted `offset` metres to the left (negative: to
+    /// the right), which pure pursuit joins over its look-ahead.
+    pub fn follow_offset_route(&self, target: SpeedTarget, offset: f64) -> Vec<Input> {
         let (p, v) = (self.params, self.vehicle);
         let mut x = self.x0;
         let mut travelled = 0.0;
@@ -34,7 +40,8 @@ impl Problem<'_> {
             let rp = self.profile.project(c);
             let v_ref = self.v_ref(rp.s).0;
             let look = (2.0 + 0.8 * x[V]).max(4.0);
-            let goal = self.profile.reference.point_at(rp.s + look);
+            let reference = &self.profile.reference;
+            let goal = reference.point_at(rp.s + look) + left_normal(reference.tangent_at(rp.s + look)) * offset;
             let rel = goal - Vec2::new(x[0], x[1]);
             let alpha = wrap_angle(rel.y.atan2(rel.x) - x[YAW]);
             let steer_goal = (2.0 * self.model.wheelbase * alpha.sin() / rel.norm().max(1e-3))
@@ -65,7 +72,7 @@ impl Problem<'_> {
 
     /// The route follower at the desired speed and at slower speeds ([`SLOWER`]), and, if following
     /// at the desired speed breaks the risk budget or touches an agent, the stop short of the
-    /// first step that does.
+    /// first step that does and the followers shifted sideways ([`LATERAL_OFFSETS`]).
     pub fn initial_guesses(&self) -> Vec<Trajectory> {
         let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
         let first_over =
@@ -80,9 +87,19 @@ impl Problem<'_> {
         for f in SLOWER {
             out.push(self.evaluate(self.follow_route(SpeedTarget::Fraction(f))));
         }
+        if first_over.is_some() {
+            for d in LATERAL_OFFSETS {
+                out.push(self.evaluate(self.follow_offset_route(SpeedTarget::Desired, d)));
+            }
+        }
         out
     }
 }
+
+/// Lateral offsets [m] of the shifted route followers (half a lane and a lane of 3.5 m, to each
+/// side): a local method does not leave the basin of passing through an agent's field in the
+/// ego's lane for the one of swerving around it by itself.
+pub const LATERAL_OFFSETS: [f64; 4] = [1.75, -1.75, 3.5, -3.5];
 
 /// Fractions of the desired speed the slower initial guesses follow: a local method does not
 /// find the slower basin of a cost whose risk lies ahead (an intersection, a queue) by itself.

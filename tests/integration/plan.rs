@@ -79,6 +79,23 @@ fn plans_avoid_the_risky_agent_and_respect_road_and_bounds() {
     }
 }
 
+/// The shifted route followers (initial guesses that swerve) join the reference shifted by
+/// their offset, to either side, and stay there.
+#[test]
+fn shifted_route_followers_drive_beside_the_route() {
+    let s = Planning::new("multi_lane", Config::default());
+    let snap = s.snapshot();
+    let p = s.planner.problem(&snap);
+    for d in planner::plan::guess::LATERAL_OFFSETS {
+        let t = p.evaluate(p.follow_offset_route(SpeedTarget::Desired, d));
+        let late: Vec<f64> = t.steps[30..].iter().map(|x| x.e).collect();
+        for e in &late {
+            assert!((e - d).abs() < 0.3, "offset {d}: lateral offset {e:.2} after 3 s");
+        }
+        assert!(t.steps[0].e.abs() < 0.3, "offset {d}: starts on the route ({:.2})", t.steps[0].e);
+    }
+}
+
 #[test]
 fn the_plan_leaves_the_crosswalk_to_the_pedestrian() {
     let mut s = Planning::new("pedestrian_crosswalk", Config::default());

@@ -11,9 +11,7 @@ use crate::common::{path_str, root};
 
 /// The problem the dump describes entirely: the field of the planning instant for every step,
 /// no risk budget and no keep-out constraints (their penalties 0), a grid that covers any plan,
-/// and the corridor on the footprint centre (the CasADi model's) at the road penalty this
-/// comparison was made with (at the default 1e5 IPOPT finds a cost of 320 on multi_lane, where
-/// the SCP stalls at 471.5: a local optimum the SCP does not leave, see the optimality issue).
+/// and the corridor on the footprint centre (the CasADi model's), at the default road penalty.
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
@@ -21,8 +19,6 @@ size_y = 240.0
 [plan]
 time_indexed_field = false
 corridor_points = "centre"
-road_slack_linear = 5000.0
-road_slack_quadratic = 5000.0
 risk_slack_linear = 0.0
 risk_slack_quadratic = 0.0
 collision_slack_linear = 0.0
@@ -69,5 +65,5 @@ fn cold_plans_reach_the_cost_ipopt_finds() {
             "{name}: the plan is its initial guess, which IPOPT improves on"
         );
     }
-    assert!(within >= 9, "only {within} of 13 within 1 %: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(within >= 11, "only {within} of 13 within 1 %: {}", String::from_utf8_lossy(&out.stderr));
 }
