@@ -120,14 +120,17 @@ pub struct RiskParams {
     /// Score memory [s]: an actor's score is at least its previous score decayed by
     /// exp(-dt / hold_time), so a risk once seen fades instead of flickering; 0 = off. Default 0.
     pub hold_time: f64,
-    /// Frame competition, MC-Risk and Range (Kalman: `kalman_frame_share`): each score times (score / the frame's largest
-    /// score)^this, so that an actor outscored by another in the same frame is damped; 0 = off
-    /// [-]. Default 0.
+    /// Frame competition, MC-Risk (Kalman: `kalman_frame_share`, Range: `range_frame_share`):
+    /// each score times (score / the frame's largest score)^this, so that an actor outscored by
+    /// another in the same frame is damped; 0 = off [-]. Default 0.
     pub frame_share: f64,
     /// Kalman baseline: its own frame competition exponent (as `frame_share`, which then does not
     /// apply to it), so that one config file holds each method's tuned value; 0 = off [-].
     /// Default 0.
     pub kalman_frame_share: f64,
+    /// Range baseline: its own frame competition exponent (as `frame_share`, which then does not
+    /// apply to it); 0 = off, the untuned baseline [-]. Default 0.
+    pub range_frame_share: f64,
     /// Kalman baseline: forecast horizon [s]. Default 3.0.
     pub kalman_horizon: f64,
     /// Kalman baseline: lead-time discount [s]. Default 1.5.
@@ -162,6 +165,7 @@ impl Default for RiskParams {
             hold_time: 0.0,
             frame_share: 0.0,
             kalman_frame_share: 0.0,
+            range_frame_share: 0.0,
             kalman_horizon: 3.0,
             kalman_discount: 1.5,
             kalman_accel_noise: 2.0,
@@ -185,6 +189,7 @@ impl RiskParams {
         c.within("hold_time", self.hold_time, 0.0, 60.0, "a time [s] (0 = no score memory)")?;
         c.within("frame_share", self.frame_share, 0.0, 100.0, "an exponent (0 = off)")?;
         c.within("kalman_frame_share", self.kalman_frame_share, 0.0, 100.0, "an exponent (0 = off)")?;
+        c.within("range_frame_share", self.range_frame_share, 0.0, 100.0, "an exponent (0 = off)")?;
         c.within("kalman_horizon", self.kalman_horizon, 1e-3, 30.0, "a horizon [s]")?;
         c.within("kalman_discount", self.kalman_discount, 1e-3, 1e3, "a discount time [s]")?;
         c.within("kalman_accel_noise", self.kalman_accel_noise, 1e-3, 100.0, "an acceleration noise [m/s^2]")?;

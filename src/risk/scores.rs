@@ -123,8 +123,13 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
             };
             row.insert(id, value);
         }
-        let exponent = if method == Method::Kalman { s.kalman_frame_share } else { s.frame_share };
-        if exponent > 0.0 && method != Method::Random {
+        let exponent = match method {
+            Method::Kalman => s.kalman_frame_share,
+            Method::Range => s.range_frame_share,
+            Method::Random => 0.0,
+            Method::McRisk => s.frame_share,
+        };
+        if exponent > 0.0 {
             share(&mut row, exponent);
         }
         out.scores.insert(frame, row);
@@ -154,15 +159,20 @@ mod tests {
         let base = Config::default();
         let (range0, kalman0) = (ratio(Method::Range, &base), ratio(Method::Kalman, &base));
         assert!(range0 > 0.0 && range0 < 1.0 && kalman0 > 0.0 && kalman0 < 1.0, "{range0} {kalman0}");
-        // `frame_share` damps the outscored actor for Range, not for Kalman.
+        // `frame_share` (MC-Risk's) damps neither baseline.
         let mut c = base.clone();
         c.risk.frame_share = 2.0;
-        assert!((ratio(Method::Range, &c) - range0.powi(3)).abs() < 1e-12);
+        assert!((ratio(Method::Range, &c) - range0).abs() < 1e-12);
         assert!((ratio(Method::Kalman, &c) - kalman0).abs() < 1e-12);
-        // `kalman_frame_share` the other way round.
+        // `kalman_frame_share` damps the outscored actor for Kalman only.
         let mut c = base.clone();
         c.risk.kalman_frame_share = 2.0;
         assert!((ratio(Method::Kalman, &c) - kalman0.powi(3)).abs() < 1e-12);
         assert!((ratio(Method::Range, &c) - range0).abs() < 1e-12);
+        // `range_frame_share` for Range only.
+        let mut c = base.clone();
+        c.risk.range_frame_share = 2.0;
+        assert!((ratio(Method::Range, &c) - range0.powi(3)).abs() < 1e-12);
+        assert!((ratio(Method::Kalman, &c) - kalman0).abs() < 1e-12);
     }
 }
