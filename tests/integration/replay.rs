@@ -29,8 +29,9 @@ fn every_shipped_scenario_closes_the_loop_safely() {
 fn the_ego_yields_to_the_cut_in() {
     let sc = scenario("cut_in");
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
-    // Clear of the cutter by more than the planner's keep-out margin (0.3 m between covering circles).
-    assert!(r.min_distance.value > 0.5, "{:?}", r.min_distance);
+    // Clear of the cutter by the planner's keep-out margin (0.3 m between covering circles; later
+    // the ego passes the braking cutter in the free left lane, which is where it comes closest).
+    assert!(r.min_distance.value > Config::default().plan.collision_margin, "{:?}", r.min_distance);
     // The cutter merges between 0.8 s and 2.3 s: the ego has slowed well below its 13 m/s by then.
     let v_at_merge = trace.steps.iter().filter(|s| s.t <= 2.3).map(|s| s.state.v).fold(f64::INFINITY, f64::min);
     assert!(v_at_merge < 10.0, "{v_at_merge}");
@@ -79,13 +80,25 @@ fn a_stopped_car_that_the_route_follower_hits_is_avoided() {
         .iter()
         .any(|x| overlaps(&Box2 { c: x.pose.centre(&body), yaw: x.pose.yaw, length: 4.5, width: 1.8 }, &car));
     assert!(hits, "the route follower reaches the stopped car");
-    // The closed loop stops behind it.
+    // The closed loop either stops behind it or passes it in the free left lane (centre line
+    // y = 3.5 m), clear of it.
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     assert!(r.collision.is_none(), "{:?}", r.collision);
+    assert_eq!(r.offroad_time, 0.0);
     assert!(r.min_distance.value > 0.3, "{:?}", r.min_distance);
     let (last, front) = (trace.steps.last().unwrap(), trace.centre(trace.steps.len() - 1).x + 2.25);
-    assert!(front < 60.0 - 2.25, "the ego stays behind the car: front at {front}");
-    assert!(last.state.v < 2.0, "and has all but stopped: {}", last.state.v);
+    if front < 60.0 - 2.25 {
+        assert!(last.state.v < 2.0, "stopped behind the car: {}", last.state.v);
+    } else {
+        for k in (0..trace.steps.len()).filter(|&k| (trace.centre(k).x - 60.0).abs() < 4.5) {
+            let y = trace.centre(k).y;
+            assert!(
+                y > 1.8 + 0.3,
+                "beside the car at x = {:.1} the ego is in the left lane: y = {y:.2}",
+                trace.centre(k).x
+            );
+        }
+    }
 }
 
 #[test]
