@@ -1,7 +1,7 @@
 //! One QP of the SCP, as triplets in a fixed emission order (so a backend can keep its matrix
 //! pattern between iterations), and the backend interface that solves it.
 
-use super::layout::Layout;
+use super::layout::{Layout, SlackKind, NX};
 
 /// Triplets (row, col, value) in emission order.
 #[derive(Debug, Clone, Default)]
@@ -36,6 +36,29 @@ pub struct Qp {
     pub q: Vec<f64>,
     pub a: Triplets,
     pub b: Vec<f64>,
+    /// The soft-constraint rows, for a second-order correction of their right-hand sides.
+    pub soft: Vec<SoftRow>,
+}
+
+/// A soft-constraint row of the QP: `grad . (x_k - x_bar) + value - s <= 0`, stored as
+/// `grad . x_k - s <= b[row]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoftRow {
+    /// Index of the row among all rows (into `b`).
+    pub row: usize,
+    /// The step, the constraint kind and which of its rows (see `terms::rows`).
+    pub k: usize,
+    pub kind: SlackKind,
+    pub slot: usize,
+    /// The row's gradient over the state of step `k`.
+    pub grad: [f64; NX],
+}
+
+impl SoftRow {
+    /// The row's linearised value `g(x_bar) + grad . (x_k - x_bar)` at the point `z`.
+    pub fn linear_value(&self, layout: &Layout, z: &[f64], b: &[f64]) -> f64 {
+        (0..NX).map(|i| self.grad[i] * z[layout.x(self.k, i)]).sum::<f64>() - b[self.row]
+    }
 }
 
 impl Qp {
@@ -48,6 +71,7 @@ impl Qp {
         self.q.clear();
         self.q.resize(self.n, 0.0);
         self.b.clear();
+        self.soft.clear();
     }
 
     /// Adds `v` to P at (i, j) and (j, i) (stored once, in the upper triangle).

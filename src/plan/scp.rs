@@ -18,7 +18,7 @@ use super::model::Input;
 use super::model::{vehicle_state, StateJac};
 use super::problem::Problem;
 use super::qp::{Qp, QpBackend};
-use super::terms::{slacks, CostBreakdown, Term};
+use super::terms::{rows, slacks, CostBreakdown, Term};
 use super::trajectory::Trajectory;
 use super::trust::{TrustRegion, Verdict};
 use crate::scene::VehicleState;
@@ -27,6 +27,9 @@ use crate::scene::VehicleState;
 const MAX_EXTENSION: f64 = 4.0;
 /// Rejected steps are backtracked down to this fraction before the trust region shrinks.
 const MIN_BACKTRACK: f64 = 0.2;
+/// A second-order correction is tried when some violated row's linearisation misses by more
+/// than this (rows are in metres, rad, m/s or risk units).
+const SOC_MIN_MISS: f64 = 1e-6;
 
 /// How a plan ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -186,6 +189,8 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
     let mut best = start(problem, warm);
     let mut trust = TrustRegion::new(p);
     let mut widened = false;
+    // Whether any step was taken (the plan is no longer at its start).
+    let mut moved = false;
     let (mut iterations, mut solves, mut failures) = (0, 0, 0);
     let mut qp = Qp::default();
     let mut status = PlanStatus::MaxIterations;
@@ -243,16 +248,49 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
             widened = true;
             continue;
         }
-        let cand = problem.evaluate(layout.inputs(&z));
-        let ratio = (best.cost.total - cand.cost.total) / full;
-        match trust.judge(ratio) {
+        let mut cand = problem.evaluate(layout.inputs(&z));
+        let mut ratio = (best.cost.total - cand.cost.total) / full;
+        let mut corrected = false;
+        // The ratio the step would have if the soft constraints' penalties had not risen.
+        let penalty_rise = (cand.cost.slack - best.cost.slack).max(0.0);
+        let ratio_without_rise = (best.cost.total - cand.cost.total + penalty_rise) / full;
+        if (ratio.is_nan() || ratio <= p.trust_accept) && ratio_without_rise > p.trust_accept {
+            // Refused only for a soft constraint: a curved constraint that the step runs along
+            // (the Maratos effect of an exact penalty). The same QP with the rows shifted by what
+            // their linearisation missed at the candidate steps back onto the constraint.
+            if let Some(b) = second_order_rhs(problem, &layout, &qp, &z, &cand) {
+                let shifted = Qp { b, ..qp.clone() };
+                solves += 1;
+                let clock = Instant::now();
+                let solved = backend.solve(&shifted);
+                qp_ms += clock.elapsed().as_secs_f64() * 1e3;
+                match solved {
+                    Ok(s) => {
+                        ipm += s.iterations;
+                        let c = problem.evaluate(layout.inputs(&s.z));
+                        let r = (best.cost.total - c.cost.total) / full;
+                        if r > p.trust_accept {
+                            (cand, ratio, corrected) = (c, r, true);
+                        }
+                    }
+                    // The uncorrected step is judged as it is.
+                    Err(e) => {
+                        failures += 1;
+                        notes.push(format!("QP {solves} (second-order correction) failed ({e})"));
+                    }
+                }
+            }
+        }
+        let used = used_fraction(&best.us, &cand.us, &trust);
+        match trust.judge(ratio, used) {
             Verdict::Accept | Verdict::AcceptAndGrow => {
                 // The model was pessimistic: the cost may fall further along the same direction.
                 let mut taken = cand;
                 let mut alpha = 1.0;
                 let mut last_ratio = ratio;
-                // Warm-started cycles (the closed loop) take the model's step as it is.
-                while !is_warm && last_ratio > p.trust_expand && alpha < MAX_EXTENSION {
+                // Warm-started cycles (the closed loop) take the model's step as it is, and a
+                // corrected step has left the QP's direction.
+                while !is_warm && !corrected && last_ratio > p.trust_expand && alpha < MAX_EXTENSION {
                     alpha *= 2.0;
                     let c = problem.evaluate(layout.inputs(&at(alpha)));
                     if c.cost.total >= taken.cost.total {
@@ -264,6 +302,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
                 }
                 best = taken;
                 widened = false;
+                moved = true;
             }
             Verdict::Reject => {
                 // Backtrack along the direction before trying a smaller region.
@@ -278,13 +317,18 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
                         best = c;
                         widened = false;
                         taken = true;
+                        moved = true;
                         break;
                     }
                     shortest_rise = c.cost.total - best.cost.total;
                 }
-                // The cost rises about as much for the shortest step as for the full one: a step
-                // of the cost lies right at the iterate, which no smaller region gets past.
-                if !taken && rise > 0.0 && shortest_rise > 0.5 * rise {
+                // The cost rises about as much for the shortest step as for the full one, or,
+                // once the SCP has moved, the shortest step loses more than the model promised
+                // for the whole step: a step of the cost lies right at the iterate (the off-road
+                // indicator, a lane term's edge), which no smaller region gets past for a gain
+                // worth the iterations.
+                let at_step = shortest_rise > 0.5 * rise || (moved && shortest_rise > full);
+                if !taken && rise > 0.0 && at_step {
                     status = PlanStatus::Stalled;
                     notes.push(format!(
                         "stalled at a step of the cost (a rise of {shortest_rise:.3} for any step length)"
@@ -299,4 +343,33 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
         }
     }
     finish(&best, status, (iterations, solves, failures), notes, ipm, qp_ms)
+}
+
+/// The right-hand sides of `qp` for a second-order correction at the candidate `cand` (the
+/// rollout of the solution `z`): each soft row is shifted by the difference between its value
+/// at the candidate and its linearisation at `z`, so that a re-solve lands where the constraint
+/// really is. `None` when no violated row misses by more than [`SOC_MIN_MISS`].
+pub fn second_order_rhs(problem: &Problem, layout: &Layout, qp: &Qp, z: &[f64], cand: &Trajectory) -> Option<Vec<f64>> {
+    let mut b = qp.b.clone();
+    let mut shifted = false;
+    for r in &qp.soft {
+        let actual = rows(problem, r.kind, &cand.xs[r.k], &cand.steps[r.k])[r.slot].value;
+        let miss = actual - r.linear_value(layout, z, &qp.b);
+        // Only rows the candidate violates matter to the penalty; a row the candidate keeps
+        // clear of stays as linearised.
+        if actual > 0.0 && miss > 0.0 {
+            b[r.row] -= miss;
+            shifted |= miss > SOC_MIN_MISS;
+        }
+    }
+    shifted.then_some(b)
+}
+
+/// How much of the trust region the step from inputs `from` to `to` used: its largest change
+/// of either input over that input's radius.
+fn used_fraction(from: &[Input], to: &[Input], trust: &TrustRegion) -> f64 {
+    from.iter()
+        .zip(to)
+        .map(|(a, b)| ((b[0] - a[0]).abs() / trust.accel).max((b[1] - a[1]).abs() / trust.steer_rate))
+        .fold(0.0, f64::max)
 }

@@ -17,7 +17,7 @@ use super::layout::{Layout, SlackKind, NX};
 use super::model::{Input, State};
 use super::model::{STEER, V, X, Y, YAW};
 use super::problem::{Problem, StepData, COLLISION_ROWS};
-use super::qp::Qp;
+use super::qp::{Qp, SoftRow};
 use crate::geometry::{heading, Vec2};
 
 /// One term of the cost.
@@ -211,7 +211,7 @@ impl Term {
                     qp.add_model([s], [0.0], [l], [[2.0 * q]]);
                     let rs = rows(p, kind, x, &steps[k]);
                     let vars = row_vars(kind);
-                    for row in &rs[..kind_rows(kind)] {
+                    for (slot, row) in rs[..kind_rows(kind)].iter().enumerate() {
                         // Only the state components a kind can depend on enter the pattern, so
                         // the QP stays as sparse as the constraint.
                         let mut entries = [(0, 0.0); NX + 1];
@@ -221,7 +221,12 @@ impl Term {
                             rhs += row.grad[i] * x[i];
                         }
                         entries[vars.len()] = (s, -1.0);
-                        qp.row(&entries[..=vars.len()], rhs);
+                        let r = qp.row(&entries[..=vars.len()], rhs);
+                        let mut grad = [0.0; NX];
+                        for &i in vars {
+                            grad[i] = row.grad[i];
+                        }
+                        qp.soft.push(SoftRow { row: r, k, kind, slot, grad });
                     }
                     qp.row(&[(s, -1.0)], 0.0);
                 }

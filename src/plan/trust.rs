@@ -44,11 +44,12 @@ impl TrustRegion {
         }
     }
 
-    /// Judges a step by the ratio of actual to predicted cost decrease.
-    pub fn judge(&mut self, ratio: f64) -> Verdict {
+    /// Judges a step that used `used` of the region (see [`TrustRegion::contract_to_step`]) by
+    /// the ratio of actual to predicted cost decrease.
+    pub fn judge(&mut self, ratio: f64, used: f64) -> Verdict {
         // A NaN ratio counts as a bad step.
         if ratio.is_nan() || ratio <= self.accept {
-            self.contract();
+            self.contract_to_step(used);
             return Verdict::Reject;
         }
         if ratio > self.expand {
@@ -57,6 +58,16 @@ impl TrustRegion {
             return Verdict::AcceptAndGrow;
         }
         Verdict::Accept
+    }
+
+    /// Shrinks the region around a rejected step that used `used` of it (the step's largest
+    /// input change over the radius, the larger of the two): to the shrink factor of the step
+    /// itself, so that a step far inside the region is not refused again and again while the
+    /// region halves down to it.
+    pub fn contract_to_step(&mut self, used: f64) {
+        let used = if used.is_finite() { used.clamp(0.0, 1.0) } else { 1.0 };
+        self.accel *= self.shrink * used;
+        self.steer_rate *= self.shrink * used;
     }
 
     /// Shrinks the region (a rejected step or a failed QP).
@@ -90,15 +101,20 @@ mod tests {
     fn grows_on_good_steps_shrinks_on_bad_ones_and_collapses() {
         let p = PlanParams::default();
         let mut t = TrustRegion::new(&p);
-        assert_eq!(t.judge(0.9), Verdict::AcceptAndGrow);
+        assert_eq!(t.judge(0.9, 1.0), Verdict::AcceptAndGrow);
         assert_eq!(t.accel, p.trust_accel * p.trust_growth);
         for _ in 0..10 {
-            t.judge(1.0);
+            t.judge(1.0, 1.0);
         }
         assert_eq!(t.accel, p.trust_accel * p.trust_max_factor, "capped");
-        assert_eq!(t.judge(0.5), Verdict::Accept);
-        assert_eq!(t.judge(0.05), Verdict::Reject);
-        assert_eq!(t.judge(f64::NAN), Verdict::Reject, "a NaN ratio is no good step");
+        assert_eq!(t.judge(0.5, 1.0), Verdict::Accept);
+        let before = t.accel;
+        assert_eq!(t.judge(0.05, 1.0), Verdict::Reject);
+        assert_eq!(t.accel, before * p.trust_shrink, "a step at the region's edge halves it");
+        let before = t.accel;
+        assert_eq!(t.judge(0.05, 0.1), Verdict::Reject);
+        assert_eq!(t.accel, before * p.trust_shrink * 0.1, "a short step shrinks it to the step");
+        assert_eq!(t.judge(f64::NAN, f64::NAN), Verdict::Reject, "a NaN ratio is no good step");
         while !t.collapsed() {
             t.contract();
         }

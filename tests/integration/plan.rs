@@ -434,3 +434,49 @@ fn predicted_and_actual_decrease_agree_for_small_steps() {
         assert!((last - 1.0).abs() < 0.02, "{name}: ratios {ratios:?}");
     }
 }
+
+#[test]
+fn second_order_corrections_step_back_onto_curved_constraints() {
+    // Along a cold plan on a turning road with the corridor on the footprint centre and a stiff
+    // road penalty, a QP step whose rollout leaves the corridor further than the rows'
+    // linearisation predicted is re-solved with the rows shifted by that miss: the corrected
+    // rollout violates the corridor less.
+    use planner::config::CorridorPoints;
+    use planner::plan::clarabel::Clarabel;
+    use planner::plan::scp::{second_order_rhs, start};
+    let mut cfg = Config::default();
+    cfg.plan.corridor_points = CorridorPoints::Centre;
+    (cfg.plan.road_slack_linear, cfg.plan.road_slack_quadratic) = (1e5, 1e5);
+    let mut checked = 0;
+    for name in ["right_turn", "cut_in"] {
+        let s = Planning::new(name, cfg.clone());
+        let snap = s.snapshot();
+        let p = s.planner.problem(&snap);
+        let layout = Layout::new(p.n());
+        let mut t = start(&p, None);
+        let mut backend = Clarabel::new(100);
+        for _ in 0..8 {
+            let mut qp = Qp::default();
+            build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::FiniteDifference, &mut qp);
+            let z = backend.solve(&qp).expect("the QP solves").z;
+            let cand = p.evaluate(layout.inputs(&z));
+            if let Some(b) = second_order_rhs(&p, &layout, &qp, &z, &cand) {
+                let z2 = backend.solve(&Qp { b, ..qp.clone() }).expect("the corrected QP solves").z;
+                let corrected = p.evaluate(layout.inputs(&z2));
+                if cand.cost.corridor > 1e-6 {
+                    assert!(
+                        corrected.cost.corridor < cand.cost.corridor,
+                        "{name}: corridor penalty {} after the correction, {} before",
+                        corrected.cost.corridor,
+                        cand.cost.corridor
+                    );
+                    checked += 1;
+                }
+            }
+            if cand.cost.total < t.cost.total {
+                t = cand;
+            }
+        }
+    }
+    assert!(checked >= 1, "no corrected step was checked");
+}
