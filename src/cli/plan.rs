@@ -60,9 +60,16 @@ struct DumpedProblem<'a> {
     footprint: [f64; 3],
     footprint_samples: Vec<[f64; 2]>,
     desired_speed: f64,
-    /// Reference path points, with drivable extents and speed caps every metre.
+    /// Reference path points (the planner's, bent through a goal region the lane centre misses),
+    /// with drivable extents and speed caps every metre.
     route: Vec<[f64; 2]>,
     route_profile: &'a RouteProfile,
+    /// Per state, the factor on the lateral and heading tracking weights (a timed goal's window).
+    goal_emphasis: Vec<f64>,
+    /// Per state, the speed reference before the curve caps and the speed limit (both approached
+    /// comfortably from a start above them).
+    desired_per_state: Vec<f64>,
+    speed_ceiling: Vec<f64>,
     weights: &'a planner::config::PlanParams,
     /// The planner's limits (the config's, tightened by the vehicle's own).
     bounds: &'a planner::config::VehicleParams,
@@ -116,7 +123,10 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
             footprint: [fp.length, fp.width, fp.center_offset],
             footprint_samples: fp.samples.iter().map(|p| [p.x, p.y]).collect(),
             desired_speed: problem.desired_speed,
-            route: scenario.ego.reference.points().iter().map(|p| [p.x, p.y]).collect(),
+            route: planner.profile().reference.points().iter().map(|p| [p.x, p.y]).collect(),
+            goal_emphasis: (0..=problem.n()).map(|k| problem.emphasis(k)).collect(),
+            desired_per_state: (0..=problem.n()).map(|k| problem.v_desired(k)).collect(),
+            speed_ceiling: (0..=problem.n()).map(|k| problem.speed_ceiling(k)).collect(),
             route_profile: planner.profile(),
             weights: planner.params(),
             bounds: planner.vehicle(),

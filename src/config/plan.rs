@@ -51,6 +51,10 @@ pub struct PlanParams {
     pub w_heading: f64,
     /// Route tracking: deviation from the desired speed [s^2/m^2]. Default 0.3.
     pub w_speed: f64,
+    /// Within a timed goal's window (the steps whose time lies in it), the lateral and heading
+    /// tracking weights are multiplied by this [-]: the route is bent through the goal region
+    /// (see `plan::placement`), and there it matters more than a little risk. Default 10.0.
+    pub goal_factor: f64,
     /// Steering angle, to keep it centred [1/rad^2]. Default 1.0.
     pub w_steer: f64,
     /// Terminal weights are the tracking weights times this [-]. Default 5.0.
@@ -160,6 +164,7 @@ impl Default for PlanParams {
             w_lateral: 0.5,
             w_heading: 2.0,
             w_speed: 0.3,
+            goal_factor: 10.0,
             w_steer: 1.0,
             terminal_factor: 5.0,
             slack_linear: 200.0,
@@ -229,6 +234,7 @@ impl PlanParams {
             ("w_lateral", self.w_lateral),
             ("w_heading", self.w_heading),
             ("w_speed", self.w_speed),
+            ("goal_factor", self.goal_factor),
             ("w_steer", self.w_steer),
             ("terminal_factor", self.terminal_factor),
             ("risk_slack_linear", self.risk_slack_linear),

@@ -29,6 +29,10 @@ pub struct VehicleParams {
     /// Deceleration with which the desired speed falls towards a curve's cap ahead [m/s^2].
     /// Default 1.5 (a gentle, early slow-down, as a driver brakes before a bend).
     pub curve_decel: f64,
+    /// Deceleration with which a desired speed or a speed limit below the start speed is
+    /// approached [m/s^2]. Default 3.0 (firm but inside nuPlan's comfort bound of 4.05; harder
+    /// braking is left to the risk and the keep-out rows, which ask for it only near an agent).
+    pub comfort_decel: f64,
     /// Friction circle of the applied inputs: `sqrt(a^2 + (v^2 tan(steer) / L)^2)` at most this
     /// [m/s^2]; the steering rate (then the acceleration) is limited to keep it. Default 10.0
     /// (inside CommonRoad's 11.5 for its vehicle types, whose KS check tests the same circle).
@@ -47,6 +51,7 @@ impl Default for VehicleParams {
             comfort_lat_accel: 2.5,
             max_lat_accel: 4.0,
             curve_decel: 1.5,
+            comfort_decel: 3.0,
             max_total_accel: 10.0,
         }
     }
@@ -69,6 +74,7 @@ impl VehicleParams {
         c.within("comfort_lat_accel", self.comfort_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")?;
         c.within("max_lat_accel", self.max_lat_accel, 0.01, 30.0, "a lateral acceleration [m/s^2]")?;
         c.within("curve_decel", self.curve_decel, 0.01, 30.0, "a deceleration [m/s^2]")?;
+        c.within("comfort_decel", self.comfort_decel, 0.01, 30.0, "a deceleration [m/s^2]")?;
         c.within("max_total_accel", self.max_total_accel, 0.1, 50.0, "an acceleration [m/s^2]")
     }
 }

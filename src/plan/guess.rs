@@ -35,10 +35,10 @@ impl Problem<'_> {
         let mut x = self.x0;
         let mut travelled = 0.0;
         let mut us = Vec::with_capacity(self.n());
-        for _ in 0..self.n() {
+        for k in 0..self.n() {
             let c = self.footprint.center(x[0], x[1], x[YAW]);
             let rp = self.profile.project(c);
-            let v_ref = self.v_ref(rp.s).0;
+            let v_ref = self.v_ref(k, rp.s).0;
             let look = (2.0 + 0.8 * x[V]).max(4.0);
             let reference = &self.profile.reference;
             let goal = reference.point_at(rp.s + look) + left_normal(reference.tangent_at(rp.s + look)) * offset;

@@ -4,7 +4,8 @@
 //!
 //! - [`model`]: the bicycle, RK4 discretisation, exact Jacobians.
 //! - [`footprint`]: the field over the ego footprint, with gradient and PSD curvature.
-//! - [`profile`]: drivable extents and speed caps along the route.
+//! - [`profile`]: drivable extents and speed caps along the route; [`placement`]: the route
+//!   bent through a goal region the lane centre misses.
 //! - [`obstacles`]: the predicted agents' keep-out circles.
 //! - [`snapshot`]: what the ego perceives at a planning instant.
 //! - [`problem`]: one planning problem; [`trajectory`]: a trajectory on it, with its cost.
@@ -19,6 +20,7 @@ pub mod guess;
 pub mod layout;
 pub mod model;
 pub mod obstacles;
+pub mod placement;
 pub mod planner;
 pub mod problem;
 pub mod profile;

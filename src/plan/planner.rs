@@ -5,6 +5,7 @@ use super::clarabel::Clarabel;
 use super::footprint::Footprint;
 use super::layout::SlackKind;
 use super::model::{to_state, Bicycle, Input};
+use super::placement::through_goal;
 use super::problem::Problem;
 use super::profile::RouteProfile;
 use super::qp::QpBackend;
@@ -45,7 +46,7 @@ impl Planner {
             ),
             profile: RouteProfile::new(
                 map,
-                &ego.reference,
+                &through_goal(&ego.reference, ego.target(), ego.start_centre(), ego.desired_speed),
                 ego.route.last().is_some_and(|&i| map.lanes[i].successors.is_empty()),
                 cfg.vehicle.comfort_lat_accel,
                 cfg.vehicle.curve_decel,
@@ -152,6 +153,11 @@ fn assemble<'a>(
         ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
         vehicle,
         params,
+        goal_emphasis: Problem::emphasis_in_window(
+            params,
+            snap.t,
+            ego.target().filter(|g| !g.shapes.is_empty()).and_then(|g| g.time),
+        ),
     }
 }
 

@@ -35,6 +35,9 @@ pub struct Problem<'a> {
     pub ahead: Vec<bool>,
     pub vehicle: &'a VehicleParams,
     pub params: &'a PlanParams,
+    /// Per state (0 ..= N), the factor on the lateral and heading tracking weights: the config's
+    /// `goal_factor` at the states inside a timed goal's window, else 1 (empty: 1 everywhere).
+    pub goal_emphasis: Vec<f64>,
 }
 
 /// A linearised keep-out pair: ego circle against an agent circle.
@@ -67,6 +70,8 @@ pub struct StepData {
     /// Reference heading (unwrapped to the state's yaw), speed and the speed's slope along the route.
     pub yaw_ref: f64,
     pub v_ref: (f64, f64),
+    /// The speed limit at the state (see [`Problem::speed_ceiling`]).
+    pub v_max: f64,
     /// Steering bound at the state's speed and its derivative in speed.
     pub steer_bound: (f64, f64),
     /// The most critical keep-out pairs (at most [`COLLISION_ROWS`]) and the worst intrusion.
@@ -77,6 +82,28 @@ pub struct StepData {
 impl Problem<'_> {
     pub fn n(&self) -> usize {
         self.params.steps
+    }
+
+    /// The factor on the lateral and heading tracking weights at state `k` (see
+    /// [`Problem::goal_emphasis`]).
+    pub fn emphasis(&self, k: usize) -> f64 {
+        self.goal_emphasis.get(k).copied().unwrap_or(1.0)
+    }
+
+    /// The goal emphasis of the states of a plan starting at time `t` towards a goal state whose
+    /// time window is `window` (a goal with a place; see [`Problem::goal_emphasis`]).
+    pub fn emphasis_in_window(params: &PlanParams, t: f64, window: Option<[f64; 2]>) -> Vec<f64> {
+        let Some([t0, t1]) = window else { return vec![] };
+        (0..=params.steps)
+            .map(|k| {
+                let tk = t + k as f64 * params.dt;
+                if tk >= t0 - 1e-9 && tk <= t1 + 1e-9 {
+                    params.goal_factor
+                } else {
+                    1.0
+                }
+            })
+            .collect()
     }
 
     /// The risk budget's agent mask for an ego at `x0` (see [`Problem::ahead`]): the field's agents
@@ -107,10 +134,28 @@ impl Problem<'_> {
         (lat, d)
     }
 
-    /// The speed reference at station `s`: the desired speed, capped on curves and by the limit.
-    pub fn v_ref(&self, s: f64) -> (f64, f64) {
+    /// `v` as state `k` sees it when the ego starts faster: no lower than the start speed falling
+    /// at the comfortable deceleration (`comfort_decel`), so that a desired speed or a speed
+    /// limit below the start speed is approached as a driver brakes, not at the braking limit.
+    pub fn comfortable(&self, k: usize, v: f64) -> f64 {
+        v.max(self.x0[V] - self.vehicle.comfort_decel * k as f64 * self.params.dt)
+    }
+
+    /// The speed limit at state `k`: `max_speed`, approached comfortably from a start above it.
+    pub fn speed_ceiling(&self, k: usize) -> f64 {
+        self.comfortable(k, self.vehicle.max_speed)
+    }
+
+    /// The speed reference of state `k` before the curve caps: the desired speed within the
+    /// limit, approached comfortably from a start above it.
+    pub fn v_desired(&self, k: usize) -> f64 {
+        self.comfortable(k, self.desired_speed.min(self.vehicle.max_speed))
+    }
+
+    /// The speed reference of state `k` at station `s`: [`Problem::v_desired`], capped on curves.
+    pub fn v_ref(&self, k: usize, s: f64) -> (f64, f64) {
         let (cap, slope) = self.profile.speed_cap_slope(s);
-        let others = self.desired_speed.min(self.vehicle.max_speed);
+        let others = self.v_desired(k);
         if cap < others {
             (cap, slope)
         } else {
@@ -149,7 +194,8 @@ impl Problem<'_> {
             s_grad,
             corridor,
             yaw_ref,
-            v_ref: self.v_ref(rp.s),
+            v_ref: self.v_ref(k, rp.s),
+            v_max: self.speed_ceiling(k),
             steer_bound: self.steer_bound(x[V]),
             keep_out,
             intrusion,
@@ -254,7 +300,7 @@ impl Problem<'_> {
         let mut notes = Vec::new();
         if x0[V] > veh.max_speed {
             notes.push(format!(
-                "start speed {:.2} m/s is above max_speed {:.2}: the limit is soft until it is met",
+                "start speed {:.2} m/s is above max_speed {:.2}: the limit is approached at comfort_decel",
                 x0[V], veh.max_speed
             ));
         }

@@ -12,11 +12,16 @@ const APPROACH_DECEL: f64 = 1.5;
 const APPROACH_DISTANCE: f64 = 20.0;
 /// Distance kept before the goal region's exit while waiting for its window to open [m].
 pub const EXIT_MARGIN: f64 = 1.5;
+/// A goal that cannot be waited in is aimed at this long after its window opens (at most half
+/// the window) [s].
+const PASS_DELAY: f64 = 0.5;
 
 /// The speed to drive at time `t` from station `s` along the reference: the desired speed, but
 /// - before a goal's time window opens, no faster than reaches the goal region's far part (a
 ///   quarter of it, at least [`EXIT_MARGIN`], before its exit) when the window opens, down to a
 ///   stop there: the ego is inside the region when the window opens, however long the wait;
+///   a goal whose speed window excludes stopping is aimed at through its middle, [`PASS_DELAY`]
+///   into the window;
 /// - on the approach, at most what decelerates comfortably into the goal's speed window and at
 ///   least the window's lower end near the goal.
 pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
@@ -24,14 +29,21 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
     let (Some(goal), Some(station)) = (ego.target(), ego.goal_station) else { return desired };
     let remaining = station - s;
     let mut v = desired;
-    if let Some([t0, _]) = goal.time {
-        let left = t0 - t;
-        let exit = ego.goal_exit.unwrap_or(station).max(station);
-        let aim = exit - ((exit - station) / 4.0).max(EXIT_MARGIN);
-        let aim = aim.max(station);
+    if let Some([t0, t1]) = goal.time {
+        // A goal whose speed window excludes stopping cannot be waited in: its middle is aimed
+        // at a little into the window, so that a small region is passed while the window is open.
+        let must_move = goal.speed.is_some_and(|[lo, _]| lo > MIN_GOAL_SPEED);
+        let (aim, t_aim) = if must_move {
+            (station, t0 + (0.5 * (t1 - t0)).min(PASS_DELAY))
+        } else {
+            let exit = ego.goal_exit.unwrap_or(station).max(station);
+            ((exit - ((exit - station) / 4.0).max(EXIT_MARGIN)).max(station), t0)
+        };
+        let left = t_aim - t;
         if left > 0.0 {
             let to_aim = aim - s;
-            v = if to_aim <= 0.0 { 0.0 } else { v.min((to_aim / left).max(MIN_GOAL_SPEED.min(to_aim))) };
+            let floor = if must_move { goal.speed.map_or(0.0, |[lo, _]| lo) } else { 0.0 };
+            v = if to_aim <= 0.0 { floor } else { v.min((to_aim / left).max(MIN_GOAL_SPEED.min(to_aim))) };
         }
     }
     if let Some([lo, hi]) = goal.speed {

@@ -76,12 +76,12 @@ impl Term {
                 .map(|k| {
                     let x = &xs[k];
                     let track =
-                        if k < n { tracking(p, x, &steps[k]).iter().map(|r| r.0 * r.1 * r.1).sum() } else { 0.0 };
+                        if k < n { tracking(p, k, x, &steps[k]).iter().map(|r| r.0 * r.1 * r.1).sum() } else { 0.0 };
                     track + w.w_steer * x[STEER] * x[STEER]
                 })
                 .sum(),
             Term::Terminal => {
-                let track: f64 = tracking(p, &xs[n], &steps[n]).iter().map(|r| r.0 * r.1 * r.1).sum();
+                let track: f64 = tracking(p, n, &xs[n], &steps[n]).iter().map(|r| r.0 * r.1 * r.1).sum();
                 w.terminal_factor * track
             }
             Term::Soft(kind) => {
@@ -177,7 +177,7 @@ impl Term {
                 for k in ks {
                     let x = &xs[k];
                     // Each residual r with weight c and gradient J over (x, y, yaw, v): c (r + J d)^2.
-                    for (c, r, jac) in tracking(p, x, &steps[k]) {
+                    for (c, r, jac) in tracking(p, k, x, &steps[k]) {
                         let c = c * factor;
                         let vars = [layout.x(k, X), layout.x(k, Y), layout.x(k, YAW), layout.x(k, V)];
                         let at = [x[X], x[Y], x[YAW], x[V]];
@@ -235,16 +235,17 @@ impl Term {
     }
 }
 
-/// The tracking residuals of a state: (weight, residual, gradient over x, y, yaw, v) for the
+/// The tracking residuals of state `k`: (weight, residual, gradient over x, y, yaw, v) for the
 /// lateral offset, the heading error and the speed error.
-fn tracking(p: &Problem, x: &State, d: &StepData) -> [(f64, f64, [f64; 4]); 3] {
+fn tracking(p: &Problem, k: usize, x: &State, d: &StepData) -> [(f64, f64, [f64; 4]); 3] {
     let w = p.params;
+    let goal = p.emphasis(k);
     let (e, g) = (d.e, d.e_grad);
     let (v_ref, slope) = d.v_ref;
     let sg = d.s_grad;
     [
-        (w.w_lateral, e, [g[0], g[1], g[2], 0.0]),
-        (w.w_heading, x[YAW] - d.yaw_ref, [0.0, 0.0, 1.0, 0.0]),
+        (w.w_lateral * goal, e, [g[0], g[1], g[2], 0.0]),
+        (w.w_heading * goal, x[YAW] - d.yaw_ref, [0.0, 0.0, 1.0, 0.0]),
         (w.w_speed, x[V] - v_ref, [-slope * sg[0], -slope * sg[1], -slope * sg[2], 1.0]),
     ]
 }
@@ -301,7 +302,7 @@ pub fn rows(p: &Problem, kind: SlackKind, x: &State, d: &StepData) -> [Row; 2] {
         SlackKind::Speed => {
             g[V] = 1.0;
             let lo = Row { value: veh.min_speed - x[V], grad: g.map(|v| -v) };
-            [Row { value: x[V] - veh.max_speed, grad: g }, lo]
+            [Row { value: x[V] - d.v_max, grad: g }, lo]
         }
         SlackKind::Steer => {
             let (b, db) = d.steer_bound;

@@ -102,6 +102,10 @@ class Problem:
         d = json.load(open(path))
         self.x0 = np.array(d["initial_state"], float)
         self.u_prev = np.array(d["previous_input"], float)
+        self.goal_emphasis = [float(g) for g in d["goal_emphasis"]]
+        # Per state: the speed reference before the curve caps, and the speed limit.
+        self.desired_k = [float(v) for v in d["desired_per_state"]]
+        self.ceiling_k = [float(v) for v in d["speed_ceiling"]]
         self.L = float(d["wheelbase"])
         self.length, self.width, self.offset = map(float, d["footprint"])
         self.samples = np.array(d["footprint_samples"], float)
@@ -127,9 +131,8 @@ class Problem:
         mid = (lo + hi) / 2
         return np.where(lo > hi, mid, lo), np.where(lo > hi, mid, hi)
 
-    def v_ref(self, s):
-        cap = np.min([profile_at(self.cap, s + d) for d in range(11)], axis=0)
-        return np.minimum(cap, min(self.desired, self.b["max_speed"]))
+    def v_cap(self, s):
+        return np.min([profile_at(self.cap, s + d) for d in range(11)], axis=0)
 
     def rollout(self, us):
         xs = [self.x0]
@@ -179,15 +182,16 @@ class Nlp:
         self.s_max = float(st[-1])
         self.lo = ca.interpolant("lo", "bspline", [st], np.clip(lo_c, -1e3, 1e3))
         self.hi = ca.interpolant("hi", "bspline", [st], np.clip(hi_c, -1e3, 1e3))
-        self.vref = ca.interpolant("vref", "bspline", [st], P.v_ref(st))
+        self.vcap = ca.interpolant("vcap", "bspline", [st], np.clip(P.v_cap(st), -1e3, 1e3))
         self._build()
 
     def clamp(self, x, y):
         x0, x1, y0, y1 = self.box
         return ca.fmin(ca.fmax(x, x0), x1), ca.fmin(ca.fmax(y, y0), y1)
 
-    def step(self, x):
-        """Footprint risk, lateral offset, heading error, speed reference, corridor of a state."""
+    def step(self, x, desired):
+        """Footprint risk, lateral offset, heading error, speed reference, corridor of a state
+        whose speed reference before the curve caps is `desired`."""
         P, w = self.P, self.P.w
         c, s_ = ca.cos(x[2]), ca.sin(x[2])
         vals = []
@@ -204,14 +208,14 @@ class Nlp:
         ch, sh = self.cos(centre), self.sin(centre)
         herr = ca.atan2(s_ * ch - c * sh, c * ch + s_ * sh)
         st = ca.fmin(ca.fmax(self.s(centre), 0.0), self.s_max)
-        return risk, e, herr, self.vref(st), self.lo(st), self.hi(st)
+        return risk, e, herr, ca.fmin(self.vcap(st), desired), self.lo(st), self.hi(st)
 
-    def limits(self, x, terms):
-        """Rows g <= slack of the speed, steering and corridor limits."""
+    def limits(self, x, terms, ceiling):
+        """Rows g <= slack of the speed (limit `ceiling`), steering and corridor limits."""
         P, b = self.P, self.P.b
         _, e, _, _, lo, hi = terms
         lat = ca.atan(b["max_lat_accel"] * P.L / ca.fmax(x[3] * x[3], 1e-6))
-        return ([x[3] - b["max_speed"], b["min_speed"] - x[3]],
+        return ([x[3] - ceiling, b["min_speed"] - x[3]],
                 [x[4] - b["max_steer"], -x[4] - b["max_steer"], x[4] - lat, -x[4] - lat],
                 [e - hi, lo - e])
 
@@ -219,10 +223,11 @@ class Nlp:
         P, w = self.P, self.P.w
         N = P.N
         J = 0
-        terms = [self.step(X[:, k]) for k in range(N + 1)]
+        terms = [self.step(X[:, k], P.desired_k[k]) for k in range(N + 1)]
         for k in range(1, N + 1):
             risk, e, herr, vref, _, _ = terms[k]
-            track = w["w_lateral"] * e ** 2 + w["w_heading"] * herr ** 2 + w["w_speed"] * (X[3, k] - vref) ** 2
+            g = P.goal_emphasis[k]
+            track = g * (w["w_lateral"] * e ** 2 + w["w_heading"] * herr ** 2) + w["w_speed"] * (X[3, k] - vref) ** 2
             J += w["w_risk"] * risk + (w["terminal_factor"] if k == N else 1.0) * track + w["w_steer"] * X[4, k] ** 2
         pen = [(w["slack_linear"], w["slack_quadratic"])] * 2 + [(w["road_slack_linear"], w["road_slack_quadratic"])]
         for k in range(N + 1):
@@ -247,7 +252,7 @@ class Nlp:
             ub += [0.0] * 5
         lb = list(ub)
         for k in range(N + 1):
-            for j, rows in enumerate(self.limits(X[:, k], terms[k])):
+            for j, rows in enumerate(self.limits(X[:, k], terms[k], P.ceiling_k[k])):
                 for r in rows:
                     g.append(r - S[j, k])
                     lb.append(-np.inf)
@@ -265,13 +270,14 @@ class Nlp:
         opts = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_wall_time": 300.0}}
         self.solver = ca.nlpsol("ipopt", "ipopt", {"x": z, "f": J, "g": ca.vertcat(*g)}, opts)
         # The slacks of given states: the violations (for the initial point).
-        xk = ca.SX.sym("x", 5)
-        viol = [ca.fmax(0, ca.mmax(ca.vertcat(*rows))) for rows in self.limits(xk, self.step(xk))]
-        self.violations = ca.Function("violations", [xk], [ca.vertcat(*viol)])
+        xk, dk, ck = ca.SX.sym("x", 5), ca.SX.sym("d"), ca.SX.sym("c")
+        viol = [ca.fmax(0, ca.mmax(ca.vertcat(*rows))) for rows in self.limits(xk, self.step(xk, dk), ck)]
+        self.violations = ca.Function("violations", [xk, dk, ck], [ca.vertcat(*viol)])
 
     def start(self, us):
         xs = self.P.rollout(us)
-        slacks = np.hstack([np.array(self.violations(x)) for x in xs])
+        P = self.P
+        slacks = np.hstack([np.array(self.violations(x, P.desired_k[k], P.ceiling_k[k])) for k, x in enumerate(xs)])
         return np.concatenate([xs.T.ravel(order="F"), np.asarray(us).T.ravel(order="F"), slacks.ravel(order="F")])
 
     def solve(self, z0):

@@ -128,6 +128,22 @@ fn starts_beyond_the_limits_still_plan() {
     assert!(p.inputs.iter().all(|u| u[0] >= -6.0 - 1e-5 && u[1].abs() <= 0.6 + 1e-5), "{:?}", p.inputs);
 }
 
+#[test]
+fn a_start_above_the_speed_limit_brakes_comfortably() {
+    // On the empty cut-in road at 25 m/s (max_speed 20, desired 13): the speed limit and the
+    // desired speed are approached at `comfort_decel` (3 m/s^2), not at the braking limit (6).
+    let mut sc = crate::common::scenario("cut_in");
+    sc.agents.clear();
+    sc.ego.start.v = 25.0;
+    let cfg = Config::default();
+    let mut s = Planning::of(sc, cfg.clone());
+    let p = s.plan();
+    let gentle = -(cfg.vehicle.comfort_decel + 0.5);
+    assert!(p.inputs.iter().all(|u| u[0] >= gentle), "{:?}", p.inputs.iter().map(|u| u[0]).collect::<Vec<_>>());
+    assert!(p.states[50].v <= cfg.vehicle.max_speed + 1e-3, "{}", p.states[50].v);
+    assert!(p.states[50].v < 14.5, "down to about the desired 13 m/s: {}", p.states[50].v);
+}
+
 /// A backend that fails at the solves `fail` lists (1-based) and otherwise asks clarabel.
 struct Failing {
     fail: Vec<usize>,

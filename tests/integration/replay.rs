@@ -32,9 +32,10 @@ fn the_ego_yields_to_the_cut_in() {
     // Clear of the cutter by the planner's keep-out margin (0.3 m between covering circles; later
     // the ego passes the braking cutter in the free left lane, which is where it comes closest).
     assert!(r.min_distance.value > Config::default().plan.collision_margin, "{:?}", r.min_distance);
-    // The cutter merges between 0.8 s and 2.3 s: the ego has slowed well below its 13 m/s by then.
+    // The cutter merges between 0.8 s and 2.3 s: the ego has slowed by at least 3 m/s from its
+    // 13 m/s by then (it brakes for 0.5 s at the limit, then passes the cutter beside it).
     let v_at_merge = trace.steps.iter().filter(|s| s.t <= 2.3).map(|s| s.state.v).fold(f64::INFINITY, f64::min);
-    assert!(v_at_merge < 10.0, "{v_at_merge}");
+    assert!(v_at_merge <= 10.0 + 1e-6, "{v_at_merge}");
 }
 
 #[test]
@@ -206,4 +207,34 @@ fn collisions_say_who_drove_into_whom() {
     for (k, a, offset, speed, limit, want) in cases {
         assert_eq!(CollisionKind::classify(k, c, v, a, offset, speed, limit), want, "{a:?} {offset} {speed}");
     }
+}
+
+#[test]
+fn the_ego_passes_through_a_small_timed_goal_box_off_the_lane_centre() {
+    // The cut-in road without traffic; the goal is a 2.4 x 1.8 m box 1.2 m left of the lane
+    // centre, turned 0.05 rad, to be passed between 4.5 and 5.5 s at 8 to 16 m/s with the heading
+    // in [0, 0.1] (like the NGSIM goals: the recorded vehicle's box mid-lane-change). The lane
+    // centre misses it by 0.3 m more than its half-width; the bent reference and the goal
+    // emphasis put the footprint centre inside it while the window is open.
+    use planner::geometry::{box_corners, Polygon};
+    use planner::scene::{Goal, GoalShape, GoalState};
+    let mut sc = scenario("cut_in");
+    sc.agents.clear();
+    let place = GoalState {
+        shapes: vec![GoalShape::Polygon(Polygon::new(box_corners(v2(65.0, 1.2), 0.05, 2.4, 1.8).to_vec()))],
+        lanes: vec![],
+        time: Some([4.5, 5.5]),
+        speed: Some([8.0, 16.0]),
+        yaw: Some([0.0, 0.1]),
+    };
+    let e = &mut sc.ego;
+    e.goal_station = planner::routing::goal_station(&sc.map, &e.route, &e.reference, &place);
+    e.goal_exit = planner::routing::goal_exit(&e.reference, &place);
+    e.goal = Some(Goal { states: vec![place] });
+    e.goal_target = 0;
+    let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    let reached = r.goal.as_ref().map(|g| (g.reached, g.t));
+    assert!(matches!(reached, Some((true, Some(t))) if (4.5..=5.5).contains(&t)), "{reached:?}");
+    // Before the approach the ego kept its lane.
+    assert!(trace.steps.iter().take(10).all(|s| s.state.pose.rear_axle.y.abs() < 0.2));
 }
