@@ -44,12 +44,11 @@ pub fn placement(reference: &Polyline, goal: &GoalState) -> Option<Placement> {
         return None;
     }
     // The shape nearest the reference, as offsets across it.
-    let shape = goal.shapes.iter().min_by(|a, b| {
-        let d = |s: &GoalShape| reference.project(s.center()).d.abs();
-        d(a).total_cmp(&d(b))
-    })?;
-    let centre = shape.center();
-    let pr = reference.project(centre);
+    let (shape, pr) = goal
+        .shapes
+        .iter()
+        .map(|s| (s, reference.project(s.center())))
+        .min_by(|a, b| a.1.d.abs().total_cmp(&b.1.d.abs()))?;
     let (lo, hi) = match shape {
         GoalShape::Circle { radius, .. } => (pr.d - radius, pr.d + radius),
         GoalShape::Polygon(p) => {

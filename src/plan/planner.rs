@@ -153,11 +153,11 @@ fn assemble<'a>(
         ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
         vehicle,
         params,
-        goal_emphasis: Problem::emphasis_in_window(
-            params,
-            snap.t,
-            ego.target().filter(|g| !g.shapes.is_empty()).and_then(|g| g.time),
-        ),
+        goal_window: ego
+            .target()
+            .filter(|g| !g.shapes.is_empty())
+            .and_then(|g| g.time)
+            .map(|[t0, t1]| [t0 - snap.t, t1 - snap.t]),
     }
 }
 

@@ -35,9 +35,10 @@ pub struct Problem<'a> {
     pub ahead: Vec<bool>,
     pub vehicle: &'a VehicleParams,
     pub params: &'a PlanParams,
-    /// Per state (0 ..= N), the factor on the lateral and heading tracking weights: the config's
-    /// `goal_factor` at the states inside a timed goal's window, else 1 (empty: 1 everywhere).
-    pub goal_emphasis: Vec<f64>,
+    /// A timed goal's window [s], relative to the planning instant (a goal with a place): the
+    /// states inside it get the config's `goal_factor` on their lateral and heading tracking
+    /// weights (see [`Problem::emphasis`]).
+    pub goal_window: Option<[f64; 2]>,
 }
 
 /// A linearised keep-out pair: ego circle against an agent circle.
@@ -84,26 +85,14 @@ impl Problem<'_> {
         self.params.steps
     }
 
-    /// The factor on the lateral and heading tracking weights at state `k` (see
-    /// [`Problem::goal_emphasis`]).
+    /// The factor on the lateral and heading tracking weights at state `k`: `goal_factor` inside
+    /// the goal window, else 1.
     pub fn emphasis(&self, k: usize) -> f64 {
-        self.goal_emphasis.get(k).copied().unwrap_or(1.0)
-    }
-
-    /// The goal emphasis of the states of a plan starting at time `t` towards a goal state whose
-    /// time window is `window` (a goal with a place; see [`Problem::goal_emphasis`]).
-    pub fn emphasis_in_window(params: &PlanParams, t: f64, window: Option<[f64; 2]>) -> Vec<f64> {
-        let Some([t0, t1]) = window else { return vec![] };
-        (0..=params.steps)
-            .map(|k| {
-                let tk = t + k as f64 * params.dt;
-                if tk >= t0 - 1e-9 && tk <= t1 + 1e-9 {
-                    params.goal_factor
-                } else {
-                    1.0
-                }
-            })
-            .collect()
+        let tk = k as f64 * self.params.dt;
+        match self.goal_window {
+            Some([t0, t1]) if tk >= t0 - 1e-9 && tk <= t1 + 1e-9 => self.params.goal_factor,
+            _ => 1.0,
+        }
     }
 
     /// The risk budget's agent mask for an ego at `x0` (see [`Problem::ahead`]): the field's agents

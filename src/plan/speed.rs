@@ -32,8 +32,8 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
     if let Some([t0, t1]) = goal.time {
         // A goal whose speed window excludes stopping cannot be waited in: its middle is aimed
         // at a little into the window, so that a small region is passed while the window is open.
-        let must_move = goal.speed.is_some_and(|[lo, _]| lo > MIN_GOAL_SPEED);
-        let (aim, t_aim) = if must_move {
+        let pass_speed = goal.speed.map(|[lo, _]| lo).filter(|&lo| lo > MIN_GOAL_SPEED);
+        let (aim, t_aim) = if pass_speed.is_some() {
             (station, t0 + (0.5 * (t1 - t0)).min(PASS_DELAY))
         } else {
             let exit = ego.goal_exit.unwrap_or(station).max(station);
@@ -42,8 +42,11 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
         let left = t_aim - t;
         if left > 0.0 {
             let to_aim = aim - s;
-            let floor = if must_move { goal.speed.map_or(0.0, |[lo, _]| lo) } else { 0.0 };
-            v = if to_aim <= 0.0 { floor } else { v.min((to_aim / left).max(MIN_GOAL_SPEED.min(to_aim))) };
+            v = if to_aim <= 0.0 {
+                pass_speed.unwrap_or(0.0)
+            } else {
+                v.min((to_aim / left).max(MIN_GOAL_SPEED.min(to_aim)))
+            };
         }
     }
     if let Some([lo, hi]) = goal.speed {
