@@ -27,10 +27,10 @@ fn benches(c: &mut Criterion) {
     let warm: Vec<Input> = (1..=inputs.len()).map(|k| inputs[k.min(inputs.len() - 1)]).collect();
     let problem = planner.problem(&snap1);
     let warm_clean = problem.is_clean(&problem.evaluate(warm.clone()));
-    let runs: Vec<(usize, u32)> = (0..20)
+    let runs: Vec<(usize, u32, f64, f64)> = (0..20)
         .map(|_| {
             let p = planner.plan(&snap1, Some(&warm));
-            (p.qp_solves, p.ipm_iterations)
+            (p.qp_solves, p.ipm_iterations, p.solve_ms, p.qp_ms)
         })
         .collect();
     let median = |mut v: Vec<u64>| {
@@ -38,9 +38,12 @@ fn benches(c: &mut Criterion) {
         v[v.len() / 2]
     };
     eprintln!(
-        "warm-started cycle: median {} QP solves, median {} interior-point iterations; warm start clean: {}",
+        "warm-started cycle: median {} QP solves, median {} interior-point iterations, median {} us of {} us in \
+         QP solves; warm start clean: {}",
         median(runs.iter().map(|r| r.0 as u64).collect()),
         median(runs.iter().map(|r| r.1 as u64).collect()),
+        median(runs.iter().map(|r| (r.3 * 1e3) as u64).collect()),
+        median(runs.iter().map(|r| (r.2 * 1e3) as u64).collect()),
         warm_clean
     );
     c.bench_function("mpc_cycle_n50", |b| b.iter(|| black_box(planner.plan(&snap1, Some(&warm)))));

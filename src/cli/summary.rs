@@ -21,7 +21,8 @@ pub struct Row {
     /// Why the scenario could not be loaded or replayed (then every other field is empty).
     pub error: Option<String>,
     pub egos: usize,
-    /// The main ego's goal: "yes at T s", "no", or "-" without a goal.
+    /// The main ego's goal: "yes at T s", "no: WHY" (the parts that failed where the ego came
+    /// closest, see `GoalMiss::text`), or "-" without a goal.
     pub goal: String,
     /// Egos with a goal, and those that reached it.
     pub goals: usize,
@@ -124,7 +125,11 @@ pub fn key(path: &Path) -> String {
 pub fn goal_text(r: &Report) -> String {
     match &r.goal {
         None => "-".into(),
-        Some(g) => g.t.map_or("no".into(), |t| format!("yes at {t:.1} s")),
+        Some(g) => match (g.t, &g.missed) {
+            (Some(t), _) => format!("yes at {t:.1} s"),
+            (None, Some(m)) => format!("no: {}", m.text()),
+            (None, None) => "no".into(),
+        },
     }
 }
 

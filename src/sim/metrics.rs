@@ -7,7 +7,7 @@ use super::contact::{self, Box2};
 use super::Trace;
 use crate::geometry::{heading, Vec2};
 use crate::plan::PlanStatus;
-use crate::scene::{Agent, AgentState, Body, Ego, Pose, Scenario};
+use crate::scene::{Agent, AgentState, Body, Ego, Goal, Pose, Scenario};
 
 /// nuPlan comfort thresholds.
 pub const LON_ACCEL: (f64, f64) = (-4.05, 2.40);
@@ -143,6 +143,78 @@ pub struct GoalResult {
     pub reached: bool,
     /// Time of arrival [s].
     pub t: Option<f64>,
+    /// Why a goal was not reached (None when it was).
+    pub missed: Option<GoalMiss>,
+}
+
+/// Where a run came closest to a goal it did not reach: the step with the fewest failing parts
+/// (then the smallest gaps) over every goal state.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GoalMiss {
+    /// The goal state (index into the goal's states) and the time [s] of that step.
+    pub state: usize,
+    pub t: f64,
+    /// The parts that failed there ("place", "time", "speed", "heading").
+    pub failed: Vec<&'static str>,
+    /// The gaps there: distance to the place [m]; time [s] and speed [m/s] outside their windows
+    /// (negative: before or below); heading outside its window [rad].
+    pub place: f64,
+    pub time: f64,
+    pub speed: f64,
+    pub heading: f64,
+    /// When the footprint centre was first inside the goal's place (None: never).
+    pub in_place_at: Option<f64>,
+}
+
+impl GoalMiss {
+    /// Where `trace` came closest to `goal` (None without steps).
+    pub fn of(goal: &Goal, trace: &Trace) -> Option<GoalMiss> {
+        let mut best: Option<(usize, f64, GoalMiss)> = None;
+        let mut in_place_at = None;
+        for s in &trace.steps {
+            let (c, yaw, v) = (s.state.pose.centre(&trace.body), s.state.pose.yaw, s.state.v);
+            for (i, g) in goal.states.iter().enumerate() {
+                let gap = g.gap(s.t, c, yaw, v);
+                if gap.place == 0.0 && in_place_at.is_none() {
+                    in_place_at = Some(s.t);
+                }
+                let failed = gap.failed();
+                // Gaps on a common scale: 1 m, 1 s, 1 m/s and 0.1 rad count alike.
+                let size = gap.place + gap.time.abs() + gap.speed.abs() + gap.heading / 0.1;
+                if best.as_ref().is_none_or(|(n, sz, _)| (failed.len(), size) < (*n, *sz)) {
+                    let miss = GoalMiss {
+                        state: i,
+                        t: s.t,
+                        failed: failed.clone(),
+                        place: gap.place,
+                        time: gap.time,
+                        speed: gap.speed,
+                        heading: gap.heading,
+                        in_place_at: None,
+                    };
+                    best = Some((failed.len(), size, miss));
+                }
+            }
+        }
+        best.map(|(_, _, m)| GoalMiss { in_place_at, ..m })
+    }
+
+    /// A short text: the failing parts at the closest step, e.g. "place 12.3 m at 8.0 s".
+    pub fn text(&self) -> String {
+        let parts: Vec<String> = self
+            .failed
+            .iter()
+            .map(|&p| match p {
+                "place" => format!("place {:.1} m", self.place),
+                "time" if self.time < 0.0 => format!("{:.1} s early", -self.time),
+                "time" => format!("{:.1} s late", self.time),
+                "speed" if self.speed < 0.0 => format!("{:.1} m/s slow", -self.speed),
+                "speed" => format!("{:.1} m/s fast", self.speed),
+                _ => format!("heading {:.2} rad", self.heading),
+            })
+            .collect();
+        format!("{} at {:.1} s", parts.join(", "), self.t)
+    }
 }
 
 /// The ego's box at a pose.
@@ -261,7 +333,11 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
         offroad_time: offroad_steps as f64 * dt,
         progress: station(centres.last()) - station(centres.first()),
         progress_ratio: progress_ratio(scenario, ego, trace),
-        goal: ego.goal.as_ref().map(|_| GoalResult { reached: trace.goal_reached.is_some(), t: trace.goal_reached }),
+        goal: ego.goal.as_ref().map(|g| GoalResult {
+            reached: trace.goal_reached.is_some(),
+            t: trace.goal_reached,
+            missed: if trace.goal_reached.is_some() { None } else { GoalMiss::of(g, trace) },
+        }),
         comfort: Comfort {
             longitudinal_accel: signal(&lon, |a| (LON_ACCEL.0..=LON_ACCEL.1).contains(&a)),
             lateral_accel: signal(&lat, |a| a.abs() <= LAT_ACCEL),
