@@ -129,6 +129,38 @@ pub fn extended(map: &Map, mut route: Vec<usize>, length: f64) -> Vec<usize> {
     route
 }
 
+/// Where the speed limit changes along `route`: (position in the route, limit) for each lane
+/// that sets a limit other than the one in force. A lane without a limit of its own keeps the
+/// limit of the lane before it on the route (a limit holds until another is set).
+pub fn route_speed_limits(map: &Map, route: &[usize]) -> Vec<(usize, f64)> {
+    let mut out: Vec<(usize, f64)> = Vec::new();
+    for (k, &i) in route.iter().enumerate() {
+        if let Some(v) = map.lanes[i].speed_limit {
+            if out.last().is_none_or(|&(_, w)| w != v) {
+                out.push((k, v));
+            }
+        }
+    }
+    out
+}
+
+/// [`route_speed_limits`] as stations along the route's `reference`: (station from which the
+/// limit holds, limit), stations increasing. A limit set by the route's first lane holds from
+/// station 0; a later lane's from where its start projects onto the reference.
+pub fn speed_limit_stations(map: &Map, route: &[usize], reference: &Polyline) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for (k, v) in route_speed_limits(map, route) {
+        let from = out.last().map_or(0.0, |&(s, _)| s);
+        let s = if k == 0 {
+            0.0
+        } else {
+            reference.project_within(map.lanes[route[k]].centerline.first(), from, reference.length()).s
+        };
+        out.push((s.max(from), v));
+    }
+    out
+}
+
 /// The shortest lane route from `start` to a lane of any of the goal's states.
 pub fn route_to_goal(map: &Map, start: usize, goal: &Goal) -> Option<Vec<usize>> {
     let lanes: Vec<usize> = goal.states.iter().flat_map(|g| goal_lanes(map, g)).collect();

@@ -8,7 +8,8 @@ use super::raw::{points, positive, RawAgent, RawEgo, RawGoal, RawScenario};
 use crate::error::InputError;
 use crate::geometry::{heading, v2, Polygon, Polyline, Vec2};
 use crate::routing::{
-    extended, goal_exit, goal_lanes, goal_station, route_reference, route_to_goal, straightest, ROUTE_BEYOND_GOAL,
+    extended, goal_exit, goal_lanes, goal_station, route_reference, route_to_goal, speed_limit_stations, straightest,
+    ROUTE_BEYOND_GOAL,
 };
 use crate::scene::{
     default_size, Agent, AgentState, Body, Ego, Goal, GoalShape, GoalState, Lane, Map, OtherEgo, Pose, Scenario, Track,
@@ -246,6 +247,7 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, Inp
         max_steer,
         max_steer_rate,
         desired_speed: e.desired_speed,
+        speed_limits: speed_limit_stations(map, &route, &reference),
         route,
         goal: goal.clone(),
         goal_target,

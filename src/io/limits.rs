@@ -56,6 +56,9 @@ fn check_map_counting(map: &RawMap, src: &Source, total: &mut usize) -> Res {
         if let Some(w) = l.width {
             at(src, &format!("{path}.width"), at_most(w, b::MAX_LANE_WIDTH, "a lane width [m]"))?;
         }
+        if let Some(v) = l.speed_limit {
+            at(src, &format!("{path}.speed_limit"), within(v, 0.1, b::MAX_SPEED, "a speed limit [m/s]"))?;
+        }
     }
     for (name, list) in [("drivable", &map.drivable), ("crosswalks", &map.crosswalks), ("blocked", &map.blocked)] {
         at(src, &format!("map.{name}"), count(list.len(), b::MAX_ITEMS, "polygons"))?;

@@ -141,6 +141,7 @@ pub(crate) fn build_map(raw: &RawMap, src: &Source) -> Result<Map, InputError> {
                 predecessors: vec![],
                 left: None,
                 right: None,
+                speed_limit: l.speed_limit,
             }
         })
         .collect();

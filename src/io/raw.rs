@@ -81,6 +81,9 @@ pub(crate) struct RawLane {
     pub left: Option<RawNeighbour>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub right: Option<RawNeighbour>,
+    /// The lane's speed limit [m/s] (none: the limit of the lane before it on a route holds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_limit: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

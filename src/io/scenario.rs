@@ -11,6 +11,7 @@
 //! width = 3.5                                # or left_boundary / right_boundary polylines
 //! successors = ["next"]
 //! left = { lane = "fast", direction = "same" }
+//! speed_limit = 13.9                        # m/s, optional; holds on along a route until another is set
 //!
 //! [[map.lanes]]
 //! id = "turn"

@@ -46,7 +46,13 @@ impl Planner {
             ),
             profile: RouteProfile::new(
                 map,
-                &through_goal(&ego.reference, ego.target(), ego.start_centre(), ego.desired_speed),
+                &through_goal(
+                    &ego.reference,
+                    ego.target(),
+                    ego.start_centre(),
+                    ego.goal_station.map_or(ego.desired_speed, |s| ego.cruise_at(s)),
+                ),
+                &ego.speed_limits,
                 ego.route.last().is_some_and(|&i| map.lanes[i].successors.is_empty()),
                 cfg.vehicle.comfort_lat_accel,
                 cfg.vehicle.curve_decel,

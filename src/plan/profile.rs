@@ -20,7 +20,7 @@ pub struct RouteProfile {
     /// Drivable extent left (+) and right (-) of the reference at each station [m], as offsets.
     pub left: Vec<f64>,
     pub right: Vec<f64>,
-    /// Speed cap from curvature at each station [m/s].
+    /// Speed cap from curvature and the speed limits at each station [m/s].
     pub speed_cap: Vec<f64>,
     /// Whether the road ends where the reference does (its last lane has no successor): the
     /// corridor is closed there.
@@ -44,11 +44,13 @@ pub struct RoutePoint {
 
 impl RouteProfile {
     /// Profiles `reference` on `map` (without a map the extents are unbounded).
-    /// The speed cap falls towards a curve ahead, and to a stop where the road ends with the
+    /// The speed cap falls towards a curve ahead, towards a lower speed limit ahead (`limits`:
+    /// station from which each holds, and the limit), and to a stop where the road ends with the
     /// reference (`road_ends`), with deceleration `curve_decel`.
     pub fn new(
         map: &Map,
         reference: &Polyline,
+        limits: &[(f64, f64)],
         road_ends: bool,
         comfort_lat_accel: f64,
         curve_decel: f64,
@@ -71,7 +73,9 @@ impl RouteProfile {
             let (a, b) = ((s - window).max(0.0), (s + window).min(reference.length()));
             let turn = wrap_angle(reference.heading_at(b) - reference.heading_at(a)).abs();
             let kappa = if b > a { turn / (b - a) } else { 0.0 };
-            speed_cap.push(if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY });
+            let curve = if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY };
+            let limit = limits.iter().take_while(|(from, _)| *from <= s).last().map_or(f64::INFINITY, |l| l.1);
+            speed_cap.push(curve.min(limit));
         }
         // Where the road ends with the route (its last lane has no successor): stop there.
         if road_ends {

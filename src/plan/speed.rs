@@ -16,7 +16,8 @@ pub const EXIT_MARGIN: f64 = 1.5;
 /// the window) [s].
 const PASS_DELAY: f64 = 0.5;
 
-/// The speed to drive at time `t` from station `s` along the reference: the desired speed, but
+/// The speed to drive at time `t` from station `s` along the reference: the speed limit in force
+/// there, else the desired speed (see [`Ego::cruise_at`]), but
 /// - before a goal's time window opens, no faster than reaches the goal region's far part (a
 ///   quarter of it, at least [`EXIT_MARGIN`], before its exit) when the window opens, down to a
 ///   stop there: the ego is inside the region when the window opens, however long the wait;
@@ -25,7 +26,7 @@ const PASS_DELAY: f64 = 0.5;
 /// - on the approach, at most what decelerates comfortably into the goal's speed window and at
 ///   least the window's lower end near the goal.
 pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
-    let desired = ego.desired_speed;
+    let desired = ego.cruise_at(s);
     let (Some(goal), Some(station)) = (ego.target(), ego.goal_station) else { return desired };
     let remaining = station - s;
     let mut v = desired;

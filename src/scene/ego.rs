@@ -76,8 +76,11 @@ pub struct Ego {
     /// the smaller of these and the config's.
     pub max_steer: Option<f64>,
     pub max_steer_rate: Option<f64>,
-    /// Desired cruise speed [m/s].
+    /// Desired cruise speed [m/s], where no speed limit is set (see `speed_limits`).
     pub desired_speed: f64,
+    /// The speed limits along `reference`: (station from which it holds [m], limit [m/s]),
+    /// stations increasing; where one holds, the ego drives at it instead of `desired_speed`.
+    pub speed_limits: Vec<(f64, f64)>,
     /// Route as lane indices, in order (empty when the scenario has no map).
     pub route: Vec<usize>,
     /// Reference path along the route (or straight ahead without a map).
@@ -96,6 +99,16 @@ impl Ego {
     /// The goal state the route leads to.
     pub fn target(&self) -> Option<&super::GoalState> {
         self.goal.as_ref().and_then(|g| g.states.get(self.goal_target))
+    }
+
+    /// The speed limit in force at station `s` of the reference (None: none set there).
+    pub fn speed_limit_at(&self, s: f64) -> Option<f64> {
+        self.speed_limits.iter().take_while(|(from, _)| *from <= s).last().map(|&(_, v)| v)
+    }
+
+    /// The speed to drive at station `s`: the speed limit in force, else the desired speed.
+    pub fn cruise_at(&self, s: f64) -> f64 {
+        self.speed_limit_at(s).unwrap_or(self.desired_speed)
     }
 
     /// The footprint centre at the start.

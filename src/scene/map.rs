@@ -21,6 +21,9 @@ pub struct Lane {
     pub predecessors: Vec<usize>,
     pub left: Option<Neighbour>,
     pub right: Option<Neighbour>,
+    /// The lane's own speed limit [m/s] (see [`crate::scene::Ego::speed_limits`] for lanes
+    /// without one).
+    pub speed_limit: Option<f64>,
 }
 
 /// The road map.

@@ -291,8 +291,8 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
                 min_distance = MinDistance { value: d, agent: Some(agent.id.clone()), t: s.t };
             }
             if collision.is_none() && contact::overlaps(&eb, &b) {
-                let offset = ego.reference.project(eb.c).d;
-                let kind = CollisionKind::classify(k, eb.c, heading(pose.yaw) * v, b.c, offset, v, ego.desired_speed);
+                let at = ego.reference.project(eb.c);
+                let kind = CollisionKind::classify(k, eb.c, heading(pose.yaw) * v, b.c, at.d, v, ego.cruise_at(at.s));
                 collision = Some(Collision { t: s.t, agent: agent.id.clone(), kind });
             }
             let vel = state.map_or(Vec2::zeros(), |a| a.vel);

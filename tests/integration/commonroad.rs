@@ -120,6 +120,27 @@ fn imported_toml_loads_to_the_same_scenario() {
 }
 
 #[test]
+fn speed_limit_signs_hold_on_the_lanelets_that_carry_them() {
+    // DEU_Flensburg-25_1: the ego starts on lanelet 231 (10 km/h sign), the route goes on through
+    // 1350 (no sign) to 691 (50 km/h sign) and lanelets without signs.
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/DEU_Flensburg-25_1_T-1.xml");
+    let s = scenario::load(&f).unwrap();
+    let limits = &s.ego.speed_limits;
+    assert_eq!(limits.len(), 2, "{limits:?}");
+    assert!((limits[0].1 - 10.0 / 3.6).abs() < 1e-9 && limits[0].0 == 0.0, "{limits:?}");
+    assert!((limits[1].1 - 50.0 / 3.6).abs() < 1e-9 && limits[1].0 > 10.0, "{limits:?}");
+    let lane_691 = s.map.lanes.iter().find(|l| l.id == "691").unwrap();
+    let entry = s.ego.reference.project(lane_691.centerline.first()).s;
+    assert!((limits[1].0 - entry).abs() < 1.0, "{limits:?} {entry}");
+    // Between the two signs the first holds, after the second the second.
+    assert_eq!(s.ego.speed_limit_at(limits[1].0 - 1.0), Some(limits[0].1));
+    assert_eq!(s.ego.cruise_at(limits[1].0 + 1.0), limits[1].1);
+    // The limits survive the TOML export.
+    let (text, _) = scenario::commonroad_to_toml(&f, &CommonRoadParams::default()).unwrap();
+    assert_eq!(scenario::parse("imported.toml", &text).unwrap().ego.speed_limits, *limits);
+}
+
+#[test]
 fn the_route_starts_on_the_lanelet_under_the_initial_state() {
     // ZAM_Intersection-1_1: the ego starts on lanelet 16, which continues through the
     // intersection (14) into the goal lanelet 7 on the same line. Lane matching once measured the

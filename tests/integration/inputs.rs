@@ -209,3 +209,9 @@ fn rear_axle_offset_is_checked() {
     let m = error_of("wheelbase = 2.7", "wheelbase = 2.7\nrear_axle_offset = 3.0");
     assert!(m.contains("ego.rear_axle_offset") && m.contains("[0, length/2]"), "{m}");
 }
+
+#[test]
+fn a_lane_speed_limit_is_checked() {
+    let m = error_of("width = 3.5", "width = 3.5\nspeed_limit = -2.0");
+    assert!(m.contains("map.lanes[0].speed_limit") && m.contains("speed limit"), "{m}");
+}

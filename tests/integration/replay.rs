@@ -238,3 +238,60 @@ fn the_ego_passes_through_a_small_timed_goal_box_off_the_lane_centre() {
     // Before the approach the ego kept its lane.
     assert!(trace.steps.iter().take(10).all(|s| s.state.pose.rear_axle.y.abs() < 0.2));
 }
+
+#[test]
+fn the_ego_keeps_each_lanes_speed_limit_along_its_route() {
+    // Three lanes in a row: a without a limit (the ego's desired 12 m/s holds), b limited to
+    // 6 m/s, c without a limit of its own (b's limit holds on: a limit holds until another is
+    // set), d limited to 9 m/s.
+    let text = r#"name = "limits"
+duration = 45.0
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [100.0, 0.0]]
+width = 3.5
+successors = ["b"]
+[[map.lanes]]
+id = "b"
+centerline = [[100.0, 0.0], [160.0, 0.0]]
+width = 3.5
+speed_limit = 6.0
+successors = ["c"]
+[[map.lanes]]
+id = "c"
+centerline = [[160.0, 0.0], [220.0, 0.0]]
+width = 3.5
+successors = ["d"]
+[[map.lanes]]
+id = "d"
+centerline = [[220.0, 0.0], [500.0, 0.0]]
+width = 3.5
+speed_limit = 9.0
+[ego]
+x = 5.0
+y = 0.0
+yaw = 0.0
+v = 12.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 12.0
+"#;
+    let sc = planner::io::scenario::parse("limits.toml", text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sc.ego.speed_limits.len(), 2, "{:?}", sc.ego.speed_limits);
+    let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    assert!(r.collision.is_none() && r.offroad_time == 0.0);
+    let speeds = |lo: f64, hi: f64| -> Vec<f64> {
+        (0..trace.steps.len())
+            .filter(|&k| (lo..hi).contains(&trace.centre(k).x))
+            .map(|k| trace.steps[k].state.v)
+            .collect()
+    };
+    let max = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    // At the desired speed on a, slowed to b's limit before entering it (the footprint front
+    // reaches b 2.25 m before the centre does, the limit applies to the centre), within 5 % of the limit on b and c, then d's limit.
+    assert!(max(&speeds(20.0, 40.0)) > 11.5, "{:?}", speeds(20.0, 40.0));
+    assert!(max(&speeds(100.5, 220.0)) <= 6.0 * 1.05, "{:?}", speeds(100.5, 220.0));
+    let on_d = speeds(250.0, 330.0);
+    assert!(!on_d.is_empty() && on_d.iter().all(|v| (v - 9.0).abs() < 0.3), "{on_d:?}");
+}

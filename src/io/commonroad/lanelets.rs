@@ -14,8 +14,8 @@ use crate::io::raw::{Direction, RawLane, RawNeighbour};
 /// Traffic sign ids of speed limits: German 274, US R2-1, and the generic name.
 const MAX_SPEED_SIGNS: [&str; 3] = ["274", "R2-1", "MAX_SPEED"];
 
-/// The lanes of the document and each lane's lowest speed limit [m/s] (by lane id).
-pub(super) fn lanelets(x: &Xml, root: Node, notes: &mut Vec<String>) -> Res<(Vec<RawLane>, BTreeMap<String, f64>)> {
+/// The lanes of the document, each with its lowest speed limit [m/s].
+pub(super) fn lanelets(x: &Xml, root: Node, notes: &mut Vec<String>) -> Res<Vec<RawLane>> {
     let nodes: Vec<Node> = x.children(root, "lanelet").collect();
     if nodes.is_empty() {
         return Err(x.err(root, "expected at least one <lanelet>"));
@@ -85,13 +85,12 @@ pub(super) fn lanelets(x: &Xml, root: Node, notes: &mut Vec<String>) -> Res<(Vec
             predecessors: refs("predecessor", notes)?,
             left: neighbour("adjacentLeft", notes)?,
             right: neighbour("adjacentRight", notes)?,
+            speed_limit: speed_limit(x, root, *l),
             ..Default::default()
         });
     }
     repair_adjacency(&mut lanes, notes);
-    let limits =
-        nodes.iter().zip(&ids).filter_map(|(l, id)| speed_limit(x, root, *l).map(|v| (id.clone(), v))).collect();
-    Ok((lanes, limits))
+    Ok(lanes)
 }
 
 /// Keeps the neighbour declarations that agree with each other: a declaration that contradicts

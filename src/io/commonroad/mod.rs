@@ -9,7 +9,8 @@
 //!   others drive at the same time; an obstacle at a problem's initial pose is the recorded vehicle
 //!   that task was cut from, its logged ego, not traffic. Each ego is routed on the lane graph to its
 //!   goal (best effort when the goal cannot be reached: towards it, with a note) and drives at the
-//!   speed limit of its start lane (else its initial speed, at least `commonroad.default_speed`).
+//!   speed limits of the lanes along its route, from where each is set on (else its initial
+//!   speed, at least `commonroad.default_speed`).
 //! - Scenario time 0 is the earliest problem's initial step: time step k is `t = (k - k0) dt`.
 //!
 //! Errors name the element (`<lanelet id="31">/<leftBound>`) and its line and column; quirks of
@@ -118,7 +119,7 @@ fn scenario(x: &Xml, name: &str, params: &CommonRoadParams) -> Res<Import> {
         Some(Ok(v)) if (1e-3..=10.0).contains(&v) => v,
         _ => return Err(x.err(root, "expected a timeStepSize attribute between 0.001 and 10 s")),
     };
-    let (lanes, limits) = lanelets::lanelets(x, root, &mut notes)?;
+    let lanes = lanelets::lanelets(x, root, &mut notes)?;
     let lane_ids: BTreeSet<String> = lanes.iter().map(|l| l.id.clone()).collect();
     let problems = problem::problems(x, root, &lane_ids, &mut notes)?;
     let k_ref = problems.iter().map(|p| p.k0).min().unwrap_or(0);
@@ -160,7 +161,7 @@ fn scenario(x: &Xml, name: &str, params: &CommonRoadParams) -> Res<Import> {
     }
     let mut egos = Vec::with_capacity(problems.len());
     for p in &problems {
-        egos.push(ego(x, root, p, k_ref, dt, &map, &limits, params, &vehicle, &mut notes)?);
+        egos.push(ego(x, root, p, k_ref, dt, &map, params, &vehicle, &mut notes)?);
     }
     // How long to run: to the end of the latest goal window, else of the recording, within
     // `max_duration` (extended to let a late window open).
@@ -215,7 +216,6 @@ fn ego(
     k_ref: i64,
     dt: f64,
     map: &Map,
-    limits: &std::collections::BTreeMap<String, f64>,
     params: &CommonRoadParams,
     vehicle: &crate::config::VehicleType,
     notes: &mut Vec<String>,
@@ -276,7 +276,7 @@ fn ego(
         candidates.push(nearest);
     }
     let placed = goal.as_ref().filter(|g| g.states.iter().any(|s| !s.shapes.is_empty()));
-    let (start, route) = match placed {
+    let route = match placed {
         Some(g) => {
             let routed = candidates.iter().find_map(|&c| route_to_goal(map, c, g).map(|r| (c, r)));
             let (start, route) = routed.unwrap_or_else(|| {
@@ -295,20 +295,26 @@ fn ego(
                     map.lanes[start].id, map.lanes[candidates[0]].id
                 ));
             }
-            (start, extended(map, route, ROUTE_BEYOND_GOAL))
+            extended(map, route, ROUTE_BEYOND_GOAL)
         }
-        None => (candidates[0], straightest(map, candidates[0], 300.0)),
+        None => straightest(map, candidates[0], 300.0),
     };
     let reference = route_reference(map, &route, pos);
-    let limit = limits.get(&map.lanes[start].id).copied();
-    let (speed, why) = match limit {
-        Some(l) => (l, "the start lane's speed limit".to_string()),
-        None if raw.v >= params.default_speed => (raw.v, "the initial speed".to_string()),
-        None => (params.default_speed, "commonroad.default_speed".to_string()),
+    // Where no lane on the route has set a limit yet, the ego keeps its initial speed, at least
+    // the default; the lanes' limits hold from where the route enters them.
+    let (speed, why) = if raw.v >= params.default_speed {
+        (raw.v, "the initial speed")
+    } else {
+        (params.default_speed, "commonroad.default_speed")
     };
     raw.desired_speed = speed.max(1.0);
     raw.route = Some(route.iter().map(|&i| map.lanes[i].id.clone()).collect());
-    notes.push(format!("{tag}: desired speed {:.2} m/s, {why}", raw.desired_speed));
+    let limits: Vec<String> = crate::routing::route_speed_limits(map, &route)
+        .iter()
+        .map(|&(k, v)| format!("{v:.2} m/s from lane {}", map.lanes[route[k]].id))
+        .collect();
+    let limits = if limits.is_empty() { String::new() } else { format!("; speed limits {}", limits.join(", ")) };
+    notes.push(format!("{tag}: desired speed {:.2} m/s ({why}) where no limit is set{limits}", raw.desired_speed));
     // The goal state the route serves, and where along it (for the speed policy's notes only).
     if let Some(g) = &goal {
         let target = goal_target(map, &route, g);
