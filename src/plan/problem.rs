@@ -141,15 +141,17 @@ impl Problem<'_> {
         self.comfortable(k, self.desired_speed.min(self.vehicle.max_speed))
     }
 
-    /// The speed reference of state `k` at station `s`: [`Problem::v_desired`], capped on curves.
+    /// The speed reference of state `k` at station `s`: [`Problem::v_desired`], capped on curves and
+    /// by the speed limits (lowered ahead of a lower one).
     pub fn v_ref(&self, k: usize, s: f64) -> (f64, f64) {
         let (cap, slope) = self.profile.speed_cap_slope(s);
-        let others = self.v_desired(k);
-        if cap < others {
-            (cap, slope)
-        } else {
-            (others, 0.0)
-        }
+        // A speed limit the ego starts above is approached comfortably, as `max_speed` is (a
+        // curve's cap is not: it is where the lateral acceleration stays comfortable).
+        let (limit, limit_slope) = self.profile.limit_cap_slope(s);
+        let floor = self.comfortable(k, 0.0);
+        let limit = if floor > limit { (floor, 0.0) } else { (limit, limit_slope) };
+        let others = (self.v_desired(k), 0.0);
+        [(cap, slope), limit, others].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
     }
 
     /// Data of state `x` at step `k`.

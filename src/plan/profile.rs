@@ -20,8 +20,10 @@ pub struct RouteProfile {
     /// Drivable extent left (+) and right (-) of the reference at each station [m], as offsets.
     pub left: Vec<f64>,
     pub right: Vec<f64>,
-    /// Speed cap from curvature and the speed limits at each station [m/s].
+    /// Speed cap from curvature at each station [m/s].
     pub speed_cap: Vec<f64>,
+    /// Speed cap from the speed limits at each station (lowered ahead of a lower limit) [m/s].
+    pub limit_cap: Vec<f64>,
     /// Whether the road ends where the reference does (its last lane has no successor): the
     /// corridor is closed there.
     pub road_ends: bool,
@@ -56,8 +58,8 @@ impl RouteProfile {
         curve_decel: f64,
     ) -> RouteProfile {
         let n = (reference.length() / STEP).ceil() as usize + 1;
-        let (mut left, mut right, mut speed_cap) =
-            (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut left, mut right, mut speed_cap, mut limit_cap) =
+            (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
         for k in 0..n {
             let s = (k as f64 * STEP).min(reference.length());
             let p = reference.point_at(s);
@@ -73,9 +75,8 @@ impl RouteProfile {
             let (a, b) = ((s - window).max(0.0), (s + window).min(reference.length()));
             let turn = wrap_angle(reference.heading_at(b) - reference.heading_at(a)).abs();
             let kappa = if b > a { turn / (b - a) } else { 0.0 };
-            let curve = if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY };
-            let limit = limits.iter().take_while(|(from, _)| *from <= s).last().map_or(f64::INFINITY, |l| l.1);
-            speed_cap.push(curve.min(limit));
+            speed_cap.push(if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY });
+            limit_cap.push(limits.iter().take_while(|(from, _)| *from <= s).last().map_or(f64::INFINITY, |l| l.1));
         }
         // Where the road ends with the route (its last lane has no successor): stop there.
         if road_ends {
@@ -84,11 +85,13 @@ impl RouteProfile {
             }
         }
         // Backwards: a cap that can still be reached from here with the comfortable deceleration.
-        for k in (0..speed_cap.len().saturating_sub(1)).rev() {
-            let reachable = (speed_cap[k + 1] * speed_cap[k + 1] + 2.0 * curve_decel * STEP).sqrt();
-            speed_cap[k] = speed_cap[k].min(reachable);
+        for cap in [&mut speed_cap, &mut limit_cap] {
+            for k in (0..cap.len().saturating_sub(1)).rev() {
+                let reachable = (cap[k + 1] * cap[k + 1] + 2.0 * curve_decel * STEP).sqrt();
+                cap[k] = cap[k].min(reachable);
+            }
         }
-        RouteProfile { reference: reference.clone(), left, right, speed_cap, road_ends }
+        RouteProfile { reference: reference.clone(), left, right, speed_cap, limit_cap, road_ends }
     }
 
     /// The profile value at `s` (linear between stations, the last value beyond) and its slope.
@@ -124,6 +127,11 @@ impl RouteProfile {
     /// The speed cap at `s` and its slope.
     pub fn speed_cap_slope(&self, s: f64) -> (f64, f64) {
         Self::at(&self.speed_cap, s)
+    }
+
+    /// The speed limits' cap at `s` (lowered ahead of a lower limit) and its slope.
+    pub fn limit_cap_slope(&self, s: f64) -> (f64, f64) {
+        Self::at(&self.limit_cap, s)
     }
 
     /// Projects `p` onto the reference.

@@ -496,3 +496,32 @@ fn second_order_corrections_step_back_onto_curved_constraints() {
     }
     assert!(checked >= 1, "no corrected step was checked");
 }
+
+#[test]
+fn a_start_above_a_lanes_speed_limit_brakes_comfortably() {
+    // A lane limited to 10 m/s, the ego starting on it at 16 m/s: the limit is approached at
+    // `comfort_decel`, as `max_speed` is, not at the braking limit.
+    let text = r#"name = "limited"
+duration = 8.0
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [400.0, 0.0]]
+width = 3.5
+speed_limit = 10.0
+[ego]
+x = 5.0
+y = 0.0
+yaw = 0.0
+v = 16.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 20.0
+"#;
+    let sc = planner::io::scenario::parse("limited.toml", text).unwrap_or_else(|e| panic!("{e}"));
+    let cfg = Config::default();
+    let p = Planning::of(sc, cfg.clone()).plan();
+    let gentle = -(cfg.vehicle.comfort_decel + 0.5);
+    assert!(p.inputs.iter().all(|u| u[0] >= gentle), "{:?}", p.inputs.iter().map(|u| u[0]).collect::<Vec<_>>());
+    assert!(p.states[50].v < 10.5, "down to the limit: {}", p.states[50].v);
+}
