@@ -70,6 +70,9 @@ struct DumpedProblem<'a> {
     /// comfortably from a start above them).
     desired_per_state: Vec<f64>,
     speed_ceiling: Vec<f64>,
+    /// Per state, the speed a start above the route's speed limits has come down to at
+    /// `comfort_decel` (the speed reference is capped by `max(limit_cap(s), this)`).
+    limit_floor_per_state: Vec<f64>,
     weights: &'a planner::config::PlanParams,
     /// The planner's limits (the config's, tightened by the vehicle's own).
     bounds: &'a planner::config::VehicleParams,
@@ -127,6 +130,7 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
             goal_emphasis: (0..=problem.n()).map(|k| problem.emphasis(k)).collect(),
             desired_per_state: (0..=problem.n()).map(|k| problem.v_desired(k)).collect(),
             speed_ceiling: (0..=problem.n()).map(|k| problem.speed_ceiling(k)).collect(),
+            limit_floor_per_state: (0..=problem.n()).map(|k| problem.comfortable(k, 0.0)).collect(),
             route_profile: planner.profile(),
             weights: planner.params(),
             bounds: planner.vehicle(),

@@ -106,6 +106,8 @@ class Problem:
         # Per state: the speed reference before the curve caps, and the speed limit.
         self.desired_k = [float(v) for v in d["desired_per_state"]]
         self.ceiling_k = [float(v) for v in d["speed_ceiling"]]
+        # Per state: how far a start above the route's speed limits has come down (comfortably).
+        self.floor_k = [float(v) for v in d["limit_floor_per_state"]]
         self.L = float(d["wheelbase"])
         self.length, self.width, self.offset = map(float, d["footprint"])
         self.samples = np.array(d["footprint_samples"], float)
@@ -115,6 +117,7 @@ class Problem:
         fix = lambda xs, inf: np.array([inf if v is None else v for v in xs], float)  # noqa: E731
         self.left, self.right = fix(prof["left"], np.inf), fix(prof["right"], -np.inf)
         self.cap = fix(prof["speed_cap"], np.inf)
+        self.limit_cap = fix(prof["limit_cap"], np.inf)
         self.w, self.b = d["weights"], d["bounds"]
         g = d["field_grid"]
         self.gx = g["x0"] + (np.arange(g["nx"]) + 0.5) * g["resolution"]
@@ -133,6 +136,9 @@ class Problem:
 
     def v_cap(self, s):
         return np.min([profile_at(self.cap, s + d) for d in range(11)], axis=0)
+
+    def l_cap(self, s):
+        return profile_at(self.limit_cap, s)
 
     def rollout(self, us):
         xs = [self.x0]
@@ -183,15 +189,17 @@ class Nlp:
         self.lo = ca.interpolant("lo", "bspline", [st], np.clip(lo_c, -1e3, 1e3))
         self.hi = ca.interpolant("hi", "bspline", [st], np.clip(hi_c, -1e3, 1e3))
         self.vcap = ca.interpolant("vcap", "bspline", [st], np.clip(P.v_cap(st), -1e3, 1e3))
+        self.lcap = ca.interpolant("lcap", "linear", [st], np.clip(P.l_cap(st), -1e3, 1e3))
         self._build()
 
     def clamp(self, x, y):
         x0, x1, y0, y1 = self.box
         return ca.fmin(ca.fmax(x, x0), x1), ca.fmin(ca.fmax(y, y0), y1)
 
-    def step(self, x, desired):
+    def step(self, x, desired, floor):
         """Footprint risk, lateral offset, heading error, speed reference, corridor of a state
-        whose speed reference before the curve caps is `desired`."""
+        whose speed reference before the caps is `desired`, above the speed limits' cap down to
+        `floor`."""
         P, w = self.P, self.P.w
         c, s_ = ca.cos(x[2]), ca.sin(x[2])
         vals = []
@@ -208,7 +216,8 @@ class Nlp:
         ch, sh = self.cos(centre), self.sin(centre)
         herr = ca.atan2(s_ * ch - c * sh, c * ch + s_ * sh)
         st = ca.fmin(ca.fmax(self.s(centre), 0.0), self.s_max)
-        return risk, e, herr, ca.fmin(self.vcap(st), desired), self.lo(st), self.hi(st)
+        v_ref = ca.fmin(ca.fmin(self.vcap(st), ca.fmax(self.lcap(st), floor)), desired)
+        return risk, e, herr, v_ref, self.lo(st), self.hi(st)
 
     def limits(self, x, terms, ceiling):
         """Rows g <= slack of the speed (limit `ceiling`), steering and corridor limits."""
@@ -223,7 +232,7 @@ class Nlp:
         P, w = self.P, self.P.w
         N = P.N
         J = 0
-        terms = [self.step(X[:, k], P.desired_k[k]) for k in range(N + 1)]
+        terms = [self.step(X[:, k], P.desired_k[k], P.floor_k[k]) for k in range(N + 1)]
         for k in range(1, N + 1):
             risk, e, herr, vref, _, _ = terms[k]
             g = P.goal_emphasis[k]
@@ -270,14 +279,16 @@ class Nlp:
         opts = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_wall_time": 300.0}}
         self.solver = ca.nlpsol("ipopt", "ipopt", {"x": z, "f": J, "g": ca.vertcat(*g)}, opts)
         # The slacks of given states: the violations (for the initial point).
-        xk, dk, ck = ca.SX.sym("x", 5), ca.SX.sym("d"), ca.SX.sym("c")
-        viol = [ca.fmax(0, ca.mmax(ca.vertcat(*rows))) for rows in self.limits(xk, self.step(xk, dk), ck)]
-        self.violations = ca.Function("violations", [xk, dk, ck], [ca.vertcat(*viol)])
+        xk, dk, ck, fk = ca.SX.sym("x", 5), ca.SX.sym("d"), ca.SX.sym("c"), ca.SX.sym("f")
+        viol = [ca.fmax(0, ca.mmax(ca.vertcat(*rows))) for rows in self.limits(xk, self.step(xk, dk, fk), ck)]
+        self.violations = ca.Function("violations", [xk, dk, ck, fk], [ca.vertcat(*viol)])
 
     def start(self, us):
         xs = self.P.rollout(us)
         P = self.P
-        slacks = np.hstack([np.array(self.violations(x, P.desired_k[k], P.ceiling_k[k])) for k, x in enumerate(xs)])
+        slacks = np.hstack(
+            [np.array(self.violations(x, P.desired_k[k], P.ceiling_k[k], P.floor_k[k])) for k, x in enumerate(xs)]
+        )
         return np.concatenate([xs.T.ravel(order="F"), np.asarray(us).T.ravel(order="F"), slacks.ravel(order="F")])
 
     def solve(self, z0):
