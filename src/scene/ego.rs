@@ -103,7 +103,7 @@ impl Ego {
 
     /// The speed limit in force at station `s` of the reference (None: none set there).
     pub fn speed_limit_at(&self, s: f64) -> Option<f64> {
-        self.speed_limits.iter().take_while(|(from, _)| *from <= s).last().map(|&(_, v)| v)
+        crate::routing::limit_at(&self.speed_limits, s)
     }
 
     /// The speed to drive at station `s`: the speed limit in force, else the desired speed.

@@ -128,13 +128,18 @@ pub struct GoalGap {
 }
 
 impl GoalGap {
+    fn parts(&self) -> [(&'static str, f64); 4] {
+        [("place", self.place), ("time", self.time), ("speed", self.speed), ("heading", self.heading)]
+    }
+
     /// The parts that do not hold, by name.
     pub fn failed(&self) -> Vec<&'static str> {
-        [("place", self.place), ("time", self.time), ("speed", self.speed), ("heading", self.heading)]
-            .into_iter()
-            .filter(|(_, v)| *v != 0.0)
-            .map(|(n, _)| n)
-            .collect()
+        self.parts().into_iter().filter(|(_, v)| *v != 0.0).map(|(n, _)| n).collect()
+    }
+
+    /// How many parts do not hold.
+    pub fn failed_count(&self) -> usize {
+        self.parts().iter().filter(|(_, v)| *v != 0.0).count()
     }
 }
 

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 pub use agent::{default_size, Agent, AgentClass, AgentState, Track};
 pub use ego::{Body, Ego, Pose, VehicleState};
-pub use goal::{Goal, GoalShape, GoalState};
+pub use goal::{Goal, GoalGap, GoalShape, GoalState};
 pub use map::{Lane, Map, Neighbour};
 
 /// A complete, validated scenario.

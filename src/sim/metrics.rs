@@ -7,7 +7,7 @@ use super::contact::{self, Box2};
 use super::Trace;
 use crate::geometry::{heading, Vec2};
 use crate::plan::PlanStatus;
-use crate::scene::{Agent, AgentState, Body, Ego, Goal, Pose, Scenario};
+use crate::scene::{Agent, AgentState, Body, Ego, Goal, GoalGap, Pose, Scenario};
 
 /// nuPlan comfort thresholds.
 pub const LON_ACCEL: (f64, f64) = (-4.05, 2.40);
@@ -169,7 +169,8 @@ pub struct GoalMiss {
 impl GoalMiss {
     /// Where `trace` came closest to `goal` (None without steps).
     pub fn of(goal: &Goal, trace: &Trace) -> Option<GoalMiss> {
-        let mut best: Option<(usize, f64, GoalMiss)> = None;
+        // (failing parts, size of the gaps, goal state, time, gaps) of the closest step so far.
+        let mut best: Option<(usize, f64, usize, f64, GoalGap)> = None;
         let mut in_place_at = None;
         for s in &trace.steps {
             let (c, yaw, v) = (s.state.pose.centre(&trace.body), s.state.pose.yaw, s.state.v);
@@ -178,25 +179,23 @@ impl GoalMiss {
                 if gap.place == 0.0 && in_place_at.is_none() {
                     in_place_at = Some(s.t);
                 }
-                let failed = gap.failed();
                 // Gaps on a common scale: 1 m, 1 s, 1 m/s and 0.1 rad count alike.
-                let size = gap.place + gap.time.abs() + gap.speed.abs() + gap.heading / 0.1;
-                if best.as_ref().is_none_or(|(n, sz, _)| (failed.len(), size) < (*n, *sz)) {
-                    let miss = GoalMiss {
-                        state: i,
-                        t: s.t,
-                        failed: failed.clone(),
-                        place: gap.place,
-                        time: gap.time,
-                        speed: gap.speed,
-                        heading: gap.heading,
-                        in_place_at: None,
-                    };
-                    best = Some((failed.len(), size, miss));
+                let key = (gap.failed_count(), gap.place + gap.time.abs() + gap.speed.abs() + gap.heading / 0.1);
+                if best.as_ref().is_none_or(|b| key < (b.0, b.1)) {
+                    best = Some((key.0, key.1, i, s.t, gap));
                 }
             }
         }
-        best.map(|(_, _, m)| GoalMiss { in_place_at, ..m })
+        best.map(|(_, _, state, t, gap)| GoalMiss {
+            state,
+            t,
+            failed: gap.failed(),
+            place: gap.place,
+            time: gap.time,
+            speed: gap.speed,
+            heading: gap.heading,
+            in_place_at,
+        })
     }
 
     /// A short text: the failing parts at the closest step, e.g. "place 12.3 m at 8.0 s".
