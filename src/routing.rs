@@ -144,12 +144,6 @@ pub fn route_speed_limits(map: &Map, route: &[usize]) -> Vec<(usize, f64)> {
     out
 }
 
-/// The limit in force at station `s` of `limits` ((station from which it holds, limit), stations
-/// increasing, as [`speed_limit_stations`] gives): None before the first.
-pub fn limit_at(limits: &[(f64, f64)], s: f64) -> Option<f64> {
-    limits.iter().take_while(|(from, _)| *from <= s).last().map(|&(_, v)| v)
-}
-
 /// [`route_speed_limits`] as stations along the route's `reference`: (station from which the
 /// limit holds, limit), stations increasing. A limit set by the route's first lane holds from
 /// station 0; a later lane's from where its start projects onto the reference.

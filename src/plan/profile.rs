@@ -76,7 +76,7 @@ impl RouteProfile {
             let turn = wrap_angle(reference.heading_at(b) - reference.heading_at(a)).abs();
             let kappa = if b > a { turn / (b - a) } else { 0.0 };
             speed_cap.push(if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY });
-            limit_cap.push(crate::routing::limit_at(limits, s).unwrap_or(f64::INFINITY));
+            limit_cap.push(crate::scene::limit_at(limits, s).unwrap_or(f64::INFINITY));
         }
         // Where the road ends with the route (its last lane has no successor): stop there.
         if road_ends {

@@ -103,7 +103,7 @@ impl Ego {
 
     /// The speed limit in force at station `s` of the reference (None: none set there).
     pub fn speed_limit_at(&self, s: f64) -> Option<f64> {
-        crate::routing::limit_at(&self.speed_limits, s)
+        limit_at(&self.speed_limits, s)
     }
 
     /// The speed to drive at station `s`: the speed limit in force, else the desired speed.
@@ -115,4 +115,10 @@ impl Ego {
     pub fn start_centre(&self) -> Vec2 {
         self.start.pose.centre(&self.body)
     }
+}
+
+/// The limit in force at station `s` of `limits` ((station from which it holds, limit), stations
+/// increasing, as [`Ego::speed_limits`] holds them): None before the first.
+pub fn limit_at(limits: &[(f64, f64)], s: f64) -> Option<f64> {
+    limits.iter().take_while(|(from, _)| *from <= s).last().map(|&(_, v)| v)
 }

@@ -9,7 +9,7 @@ mod map;
 use serde::{Deserialize, Serialize};
 
 pub use agent::{default_size, Agent, AgentClass, AgentState, Track};
-pub use ego::{Body, Ego, Pose, VehicleState};
+pub use ego::{limit_at, Body, Ego, Pose, VehicleState};
 pub use goal::{Goal, GoalGap, GoalShape, GoalState};
 pub use map::{Lane, Map, Neighbour};
 
