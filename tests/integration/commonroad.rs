@@ -141,6 +141,14 @@ fn speed_limit_signs_hold_on_the_lanelets_that_carry_them() {
 }
 
 #[test]
+fn an_unusable_speed_limit_is_dropped_with_a_note() {
+    let f = edited("USA_Lanker-1_1_T-1", "<speedLimit>13.4112</speedLimit>", "<speedLimit>-5</speedLimit>", "limit");
+    let (s, notes) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert!(notes.iter().any(|n| n.contains("speed limit -5 m/s") && n.contains("ignored")), "{notes:?}");
+    assert!(s.map.lanes.iter().all(|l| l.speed_limit.is_none_or(|v| v > 0.0)));
+}
+
+#[test]
 fn the_route_starts_on_the_lanelet_under_the_initial_state() {
     // ZAM_Intersection-1_1: the ego starts on lanelet 16, which continues through the
     // intersection (14) into the goal lanelet 7 on the same line. Lane matching once measured the

@@ -85,7 +85,7 @@ pub(super) fn lanelets(x: &Xml, root: Node, notes: &mut Vec<String>) -> Res<Vec<
             predecessors: refs("predecessor", notes)?,
             left: neighbour("adjacentLeft", notes)?,
             right: neighbour("adjacentRight", notes)?,
-            speed_limit: speed_limit(x, root, *l),
+            speed_limit: usable_limit(speed_limit(x, root, *l), id, notes),
             ..Default::default()
         });
     }
@@ -125,6 +125,18 @@ fn repair_adjacency(lanes: &mut [RawLane], notes: &mut Vec<String>) {
                 }
             }
         }
+    }
+}
+
+/// A lanelet's speed limit if it is a usable one (in [0.1, `bounds::MAX_SPEED`] m/s); another
+/// value is dropped with a note, so the lanelet has no limit of its own.
+fn usable_limit(v: Option<f64>, id: &str, notes: &mut Vec<String>) -> Option<f64> {
+    let v = v?;
+    if (0.1..=crate::bounds::MAX_SPEED).contains(&v) {
+        Some(v)
+    } else {
+        notes.push(format!("lanelet {id}: speed limit {v} m/s is not in [0.1, {}]; ignored", crate::bounds::MAX_SPEED));
+        None
     }
 }
 
