@@ -47,8 +47,8 @@ pub enum RelativeMotion {
 pub enum Tracker {
     /// Least-squares slope over `velocity_window`.
     LeastSquares,
-    /// The Kalman baseline's constant-velocity filter (`kalman_accel_noise`,
-    /// `kalman_position_noise`): filtered position and velocity.
+    /// A constant-velocity Kalman filter, the baseline's, with MC-Risk's own noise
+    /// (`tracker_accel_noise`, `tracker_position_noise`): filtered position and velocity.
     Kalman,
 }
 
@@ -139,6 +139,12 @@ pub struct RiskParams {
     pub kalman_accel_noise: f64,
     /// Kalman baseline: position measurement noise of the filter [m]. Default 0.3.
     pub kalman_position_noise: f64,
+    /// MC-Risk with `tracker = "kalman"`: white-noise acceleration of its filter (its own, so
+    /// that each method's search tunes its own filter) [m/s^2]. Default 2.0.
+    pub tracker_accel_noise: f64,
+    /// MC-Risk with `tracker = "kalman"`: position measurement noise of its filter [m].
+    /// Default 0.3.
+    pub tracker_position_noise: f64,
     /// Seed of the random baseline [-]. Default 7.
     pub seed: u64,
     /// Score variant for `planner risk`. Default footprint.
@@ -170,6 +176,8 @@ impl Default for RiskParams {
             kalman_discount: 1.5,
             kalman_accel_noise: 2.0,
             kalman_position_noise: 0.3,
+            tracker_accel_noise: 2.0,
+            tracker_position_noise: 0.3,
             seed: 7,
             score: ScoreVariant::Footprint,
         }
@@ -193,6 +201,8 @@ impl RiskParams {
         c.within("kalman_horizon", self.kalman_horizon, 1e-3, 30.0, "a horizon [s]")?;
         c.within("kalman_discount", self.kalman_discount, 1e-3, 1e3, "a discount time [s]")?;
         c.within("kalman_accel_noise", self.kalman_accel_noise, 1e-3, 100.0, "an acceleration noise [m/s^2]")?;
-        c.within("kalman_position_noise", self.kalman_position_noise, 1e-4, 10.0, "a position noise [m]")
+        c.within("kalman_position_noise", self.kalman_position_noise, 1e-4, 10.0, "a position noise [m]")?;
+        c.within("tracker_accel_noise", self.tracker_accel_noise, 1e-3, 100.0, "an acceleration noise [m/s^2]")?;
+        c.within("tracker_position_noise", self.tracker_position_noise, 1e-4, 10.0, "a position noise [m]")
     }
 }

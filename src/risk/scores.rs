@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::config::{Config, RiskParams, Tracker};
+use crate::config::{Config, Tracker};
 use crate::geometry::{v2, Vec2};
 use crate::sim::contact::distance;
 
@@ -52,11 +52,10 @@ fn share(row: &mut BTreeMap<String, f64>, w: f64) {
     }
 }
 
-/// The actor's Kalman filter, updated with its position `p` at `t`.
-fn filter<'a>(filters: &'a mut BTreeMap<String, Kalman>, id: &str, p: Vec2, t: f64, s: &RiskParams) -> &'a Kalman {
-    let kf = filters
-        .entry(id.to_string())
-        .or_insert_with(|| Kalman::new(p, t, s.kalman_accel_noise, s.kalman_position_noise));
+/// The actor's Kalman filter with `noise` (white-noise acceleration, position noise), updated
+/// with its position `p` at `t`.
+fn filter<'a>(filters: &'a mut BTreeMap<String, Kalman>, id: &str, p: Vec2, t: f64, noise: (f64, f64)) -> &'a Kalman {
+    let kf = filters.entry(id.to_string()).or_insert_with(|| Kalman::new(p, t, noise.0, noise.1));
     if kf.t < t {
         kf.update(p, t);
     }
@@ -93,14 +92,15 @@ pub fn score(states: &States, method: Method, ablation: Ablation, cfg: &Config) 
             let value = match method {
                 Method::McRisk => {
                     if s.tracker == Tracker::Kalman && known.is_none() {
-                        let kf = filter(&mut filters, &id, tr.pos, t, s);
+                        let kf =
+                            filter(&mut filters, &id, tr.pos, t, (s.tracker_accel_noise, s.tracker_position_noise));
                         (tr.pos, tr.vel) = (v2(kf.x[0], kf.x[1]), v2(kf.x[2], kf.x[3]));
                     }
                     mc.score(&tr, known, t)
                 }
                 Method::Range => 1.0 / (1.0 + distance(&ego_box(), &actor_box(tr.pos, tr.vel, known))),
                 Method::Kalman => {
-                    let kf = filter(&mut filters, &id, tr.pos, t, s);
+                    let kf = filter(&mut filters, &id, tr.pos, t, (s.kalman_accel_noise, s.kalman_position_noise));
                     let (p, v) = (v2(kf.x[0], kf.x[1]), v2(kf.x[2], kf.x[3]));
                     let n = (s.kalman_horizon / 0.1).round() as usize;
                     (0..=n)
@@ -174,5 +174,38 @@ mod tests {
         c.risk.range_frame_share = 2.0;
         assert!((ratio(Method::Range, &c) - range0.powi(3)).abs() < 1e-12);
         assert!((ratio(Method::Kalman, &c) - kalman0).abs() < 1e-12);
+    }
+
+    /// An actor closing in from 20 m ahead, with jitter across the lane.
+    fn approaching() -> States {
+        let frames = (1..=12)
+            .map(|f| {
+                let jitter = if f % 2 == 0 { 0.3 } else { -0.3 };
+                (f, vec![("a".to_string(), v2(20.0 - 1.2 * f as f64, 1.0 + jitter))])
+            })
+            .collect();
+        States { name: "1_test".into(), frames, observed: BTreeMap::new() }
+    }
+
+    #[test]
+    fn mc_risks_tracker_and_the_kalman_baseline_each_read_their_own_filter_noise() {
+        let s = approaching();
+        let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/riskbench.toml"));
+        let base = Config::load(path).expect("the shipped RiskBench config");
+        assert_eq!(base.risk.tracker, Tracker::Kalman);
+        let scores = |method: Method, cfg: &Config| -> Vec<f64> {
+            score(&s, method, Ablation::None, cfg).scores.values().map(|row| row["a"]).collect()
+        };
+        let differ = |a: &[f64], b: &[f64]| a.iter().zip(b).any(|(x, y)| (x - y).abs() > 1e-9);
+        let (mc0, kf0) = (scores(Method::McRisk, &base), scores(Method::Kalman, &base));
+        assert!(mc0.iter().any(|&v| v > 0.0) && kf0.iter().any(|&v| v > 0.0), "{mc0:?} {kf0:?}");
+        let mut tracker = base.clone();
+        (tracker.risk.tracker_accel_noise, tracker.risk.tracker_position_noise) = (0.5, 1.0);
+        let mut baseline = base.clone();
+        (baseline.risk.kalman_accel_noise, baseline.risk.kalman_position_noise) = (0.5, 1.0);
+        assert!(differ(&scores(Method::McRisk, &tracker), &mc0), "MC-Risk reads its tracker's noise");
+        assert!(!differ(&scores(Method::McRisk, &baseline), &mc0), "MC-Risk ignores the baseline's noise");
+        assert!(differ(&scores(Method::Kalman, &baseline), &kf0), "the baseline reads its own noise");
+        assert!(!differ(&scores(Method::Kalman, &tracker), &kf0), "the baseline ignores the tracker's noise");
     }
 }
