@@ -116,6 +116,19 @@ fn segments_cross(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
 /// How far a route to a goal goes on beyond the goal lane [m].
 pub const ROUTE_BEYOND_GOAL: f64 = 150.0;
 
+/// How far an ego starting at `speed` can drive in a run of `duration` seconds on `map`: at the
+/// larger of that speed and the highest speed limit of any lane [m]. A route goes on along the
+/// lane graph at least this far, so that an ego past a missed goal, or in a long run, does not
+/// run out of the road it could follow (the planner stops where its reference ends). At most
+/// [`MAX_REACH`].
+pub fn run_reach(map: &Map, speed: f64, duration: f64) -> f64 {
+    let top = map.lanes.iter().filter_map(|l| l.speed_limit).fold(speed.max(0.0), f64::max);
+    (top * duration.max(0.0)).min(MAX_REACH)
+}
+
+/// The longest route extension [m] (routes are at most 100 km, see `io::limits`).
+pub const MAX_REACH: f64 = 20_000.0;
+
 /// `route` continued along the straightest successors for `length` metres more (so that a goal
 /// lane is not where the road seems to end).
 pub fn extended(map: &Map, mut route: Vec<usize>, length: f64) -> Vec<usize> {

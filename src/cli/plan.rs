@@ -64,6 +64,9 @@ struct DumpedProblem<'a> {
     /// with drivable extents and speed caps every metre.
     route: Vec<[f64; 2]>,
     route_profile: &'a RouteProfile,
+    /// Whether the road's end binds ([`planner::plan::Problem::road_closed`]): the speed cap is
+    /// then the smaller of `route_profile.speed_cap` and `route_profile.end_cap`.
+    road_closed: bool,
     /// Per state, the factor on the lateral and heading tracking weights (a timed goal's window).
     goal_emphasis: Vec<f64>,
     /// Per state, the speed reference before the curve caps and the speed limit (both approached
@@ -132,6 +135,7 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
             speed_ceiling: (0..=problem.n()).map(|k| problem.speed_ceiling(k)).collect(),
             limit_floor_per_state: (0..=problem.n()).map(|k| problem.comfortable(k, 0.0)).collect(),
             route_profile: planner.profile(),
+            road_closed: problem.road_closed,
             weights: planner.params(),
             bounds: planner.vehicle(),
             field_grid: grid,

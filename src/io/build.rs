@@ -8,8 +8,8 @@ use super::raw::{points, positive, RawAgent, RawEgo, RawGoal, RawScenario};
 use crate::error::InputError;
 use crate::geometry::{heading, v2, Polygon, Polyline, Vec2};
 use crate::routing::{
-    extended, goal_exit, goal_lanes, goal_station, route_reference, route_to_goal, speed_limit_stations, straightest,
-    ROUTE_BEYOND_GOAL,
+    extended, goal_exit, goal_lanes, goal_station, route_reference, route_to_goal, run_reach, speed_limit_stations,
+    straightest, ROUTE_BEYOND_GOAL,
 };
 use crate::scene::{
     default_size, Agent, AgentState, Body, Ego, Goal, GoalShape, GoalState, Lane, Map, OtherEgo, Pose, Scenario, Track,
@@ -34,13 +34,13 @@ pub(crate) fn build(raw: RawScenario, src: &Source) -> Result<Scenario, InputErr
         }
         agents.push(build_agent(a, &path, src)?);
     }
-    let ego = build_ego(&raw.ego, "ego", &map, src)?;
+    let ego = build_ego(&raw.ego, "ego", &map, raw.duration, src)?;
     let logged_ego = raw.logged_ego.as_ref().map(|a| build_agent(a, "logged_ego", src)).transpose()?;
     let mut others = Vec::with_capacity(raw.others.len());
     for (i, o) in raw.others.iter().enumerate() {
         let path = format!("others[{i}]");
         others.push(OtherEgo {
-            ego: build_ego(&o.ego, &format!("{path}.ego"), &map, src)?,
+            ego: build_ego(&o.ego, &format!("{path}.ego"), &map, raw.duration, src)?,
             planning_problem_id: o.planning_problem_id,
             logged_ego: o
                 .logged_ego
@@ -207,7 +207,7 @@ fn route_length(src: &Source, path: &str, reference: &Polyline) -> Result<(), In
     Ok(())
 }
 
-fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, InputError> {
+fn build_ego(e: &RawEgo, path: &str, map: &Map, duration: f64, src: &Source) -> Result<Ego, InputError> {
     let f = |name: &str| format!("{path}.{name}");
     for (name, v) in [("length", e.length), ("width", e.width), ("wheelbase", e.wheelbase)] {
         positive(src, &f(name), v)?;
@@ -293,14 +293,15 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, src: &Source) -> Result<Ego, Inp
         let start = map
             .match_lane(pos, e.yaw)
             .ok_or_else(|| src.error(path, "the ego is on no lane aligned with its heading; give ego.route"))?;
+        let reach = run_reach(map, e.v.max(e.desired_speed), duration);
         match &goal {
             Some(g) if g.states.iter().any(|s| !s.shapes.is_empty()) => {
                 let route = route_to_goal(map, start, g).ok_or_else(|| {
                     src.error(&f("goal"), "the goal is not reachable from the ego's lane along the lane graph")
                 })?;
-                extended(map, route, ROUTE_BEYOND_GOAL)
+                extended(map, route, ROUTE_BEYOND_GOAL.max(reach))
             }
-            _ => straightest(map, start, 300.0),
+            _ => straightest(map, start, reach.max(300.0)),
         }
     };
     let reference = route_reference(map, &route, pos);

@@ -164,6 +164,10 @@ fn assemble<'a>(
             .filter(|g| !g.shapes.is_empty())
             .and_then(|g| g.time)
             .map(|[t0, t1]| [t0 - snap.t, t1 - snap.t]),
+        road_closed: profile.road_ends && {
+            let s = ego.reference.project(snap.state.pose.centre(&ego.body)).s;
+            ego.goal_exit.or(ego.goal_station).is_none_or(|g| s > g)
+        },
     }
 }
 

@@ -39,6 +39,11 @@ pub struct Problem<'a> {
     /// states inside it get the config's `goal_factor` on their lateral and heading tracking
     /// weights (see [`Problem::emphasis`]).
     pub goal_window: Option<[f64; 2]>,
+    /// Whether the road's end binds: the corridor closes at the reference's end and the speed
+    /// falls to a stop there. It does where the profile's road ends and no goal lies ahead of
+    /// the ego: a run ends at its goal, so a map that ends just past the goal (a recording's
+    /// edge) does not make the ego stop short of it.
+    pub road_closed: bool,
 }
 
 /// A linearised keep-out pair: ego circle against an agent circle.
@@ -144,7 +149,7 @@ impl Problem<'_> {
     /// The speed reference of state `k` at station `s`: [`Problem::v_desired`], capped on curves and
     /// by the speed limits (lowered ahead of a lower one).
     pub fn v_ref(&self, k: usize, s: f64) -> (f64, f64) {
-        let (cap, slope) = self.profile.speed_cap_slope(s);
+        let (cap, slope) = self.profile.speed_cap_slope(s, self.road_closed);
         // A speed limit the ego starts above is approached comfortably, as `max_speed` is (a
         // curve's cap is not: it is where the lateral acceleration stays comfortable).
         let (limit, limit_slope) = self.profile.limit_cap_slope(s);
@@ -229,8 +234,7 @@ impl Problem<'_> {
                 // its tangent's normal plane.
                 let reference = &self.profile.reference;
                 let near_end = reference.length() - reach;
-                let road_end =
-                    self.profile.road_ends.then(|| (reference.last(), reference.tangent_at(reference.length())));
+                let road_end = self.road_closed.then(|| (reference.last(), reference.tangent_at(reference.length())));
                 for (lx, ly) in [(off + hl, hw), (off + hl, -hw), (off - hl, hw), (off - hl, -hw)] {
                     let q = Vec2::new(x[0] + c * lx - sn * ly, x[1] + sn * lx + c * ly);
                     let dq_dyaw = Vec2::new(-sn * lx - c * ly, c * lx - sn * ly);

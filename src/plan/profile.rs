@@ -24,9 +24,12 @@ pub struct RouteProfile {
     pub speed_cap: Vec<f64>,
     /// Speed cap from the speed limits at each station (lowered ahead of a lower limit) [m/s].
     pub limit_cap: Vec<f64>,
-    /// Whether the road ends where the reference does (its last lane has no successor): the
-    /// corridor is closed there.
+    /// Whether the road ends where the reference does: the corridor closes there and the speed
+    /// falls to a stop (where [`crate::plan::Problem::road_closed`]).
     pub road_ends: bool,
+    /// Speed cap from stopping at the road's end at each station (infinite where the road goes
+    /// on) [m/s].
+    pub end_cap: Vec<f64>,
 }
 
 /// Where a point projects onto the route.
@@ -78,20 +81,22 @@ impl RouteProfile {
             speed_cap.push(if kappa > 1e-6 { (comfort_lat_accel / kappa).sqrt() } else { f64::INFINITY });
             limit_cap.push(crate::scene::limit_at(limits, s).unwrap_or(f64::INFINITY));
         }
-        // Where the road ends with the route (its last lane has no successor): stop there.
+        // Where the road ends with the route: a stop there, kept apart so that a goal before the
+        // end can lift it.
+        let mut end_cap = vec![f64::INFINITY; n];
         if road_ends {
-            if let Some(last) = speed_cap.last_mut() {
+            if let Some(last) = end_cap.last_mut() {
                 *last = 0.0;
             }
         }
         // Backwards: a cap that can still be reached from here with the comfortable deceleration.
-        for cap in [&mut speed_cap, &mut limit_cap] {
+        for cap in [&mut speed_cap, &mut limit_cap, &mut end_cap] {
             for k in (0..cap.len().saturating_sub(1)).rev() {
                 let reachable = (cap[k + 1] * cap[k + 1] + 2.0 * curve_decel * STEP).sqrt();
                 cap[k] = cap[k].min(reachable);
             }
         }
-        RouteProfile { reference: reference.clone(), left, right, speed_cap, limit_cap, road_ends }
+        RouteProfile { reference: reference.clone(), left, right, speed_cap, limit_cap, road_ends, end_cap }
     }
 
     /// The profile value at `s` (linear between stations, the last value beyond) and its slope.
@@ -119,14 +124,25 @@ impl RouteProfile {
         (Self::at(&self.left, s), Self::at(&self.right, s))
     }
 
-    /// Speed cap at station `s` (already lowered before a curve, see [`RouteProfile::new`]).
-    pub fn speed_cap(&self, s: f64) -> f64 {
-        self.speed_cap_slope(s).0
+    /// Speed cap at station `s` (already lowered before a curve, see [`RouteProfile::new`]), with
+    /// the stop at the road's end where `road_closed`.
+    pub fn speed_cap(&self, s: f64, road_closed: bool) -> f64 {
+        self.speed_cap_slope(s, road_closed).0
     }
 
-    /// The speed cap at `s` and its slope.
-    pub fn speed_cap_slope(&self, s: f64) -> (f64, f64) {
-        Self::at(&self.speed_cap, s)
+    /// The speed cap at `s` and its slope (the stop at the road's end included where
+    /// `road_closed`).
+    pub fn speed_cap_slope(&self, s: f64, road_closed: bool) -> (f64, f64) {
+        let curves = Self::at(&self.speed_cap, s);
+        if !road_closed {
+            return curves;
+        }
+        let end = Self::at(&self.end_cap, s);
+        if end.0 < curves.0 {
+            end
+        } else {
+            curves
+        }
     }
 
     /// The speed limits' cap at `s` (lowered ahead of a lower limit) and its slope.

@@ -117,6 +117,9 @@ class Problem:
         fix = lambda xs, inf: np.array([inf if v is None else v for v in xs], float)  # noqa: E731
         self.left, self.right = fix(prof["left"], np.inf), fix(prof["right"], -np.inf)
         self.cap = fix(prof["speed_cap"], np.inf)
+        if d["road_closed"]:
+            # The stop where the road ends binds (no goal ahead of the ego).
+            self.cap = np.minimum(self.cap, fix(prof["end_cap"], np.inf))
         self.limit_cap = fix(prof["limit_cap"], np.inf)
         self.w, self.b = d["weights"], d["bounds"]
         g = d["field_grid"]

@@ -295,3 +295,89 @@ desired_speed = 12.0
     let on_d = speeds(250.0, 330.0);
     assert!(!on_d.is_empty() && on_d.iter().all(|v| (v - 9.0).abs() < 0.3), "{on_d:?}");
 }
+
+#[test]
+fn a_road_ending_past_the_goal_binds_only_once_no_goal_lies_ahead() {
+    // The lane ends 25 m past a goal box that wants 10 to 14 m/s (a recording's edge, as on
+    // USA_US101-24_1). A stop at the lane's end would cap the speed at the box's far side at
+    // sqrt(2 x 1.5 x 25) = 8.7 m/s; the run ends at the goal, so the end binds (the speed falls
+    // to a stop, the corridor closes) only once the ego is past the goal.
+    use planner::plan::model::Input;
+    use planner::plan::{Perception, Planner, Snapshot};
+    let text = r#"name = "edge"
+duration = 12.0
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [135.0, 0.0]]
+width = 3.5
+[ego]
+x = 5.0
+y = 0.0
+yaw = 0.0
+v = 12.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 12.0
+[ego.goal]
+polygons = [[[100.0, -1.75], [110.0, -1.75], [110.0, 1.75], [100.0, 1.75]]]
+time = [7.0, 10.0]
+speed = [10.0, 14.0]
+"#;
+    let sc = planner::io::scenario::parse("edge.toml", text).unwrap_or_else(|e| panic!("{e}"));
+    let cfg = Config::default();
+    let perception = Perception::observe(&sc, &sc.agents, 0.0, &cfg, None);
+    let planner = Planner::new(&sc.ego, &sc.map, &cfg);
+    assert!(planner.profile().road_ends);
+    let at = |x: f64| {
+        let mut state = sc.ego.start;
+        state.pose.rear_axle.x = x;
+        Snapshot { t: 0.0, state, u_prev: Input::zeros(), perception: &perception }
+    };
+    let (before, past) = (at(50.0), at(112.0));
+    let (before, past) = (planner.problem(&before), planner.problem(&past));
+    assert!(!before.road_closed && past.road_closed);
+    // At the goal box's far side (station 110 of the reference from x = 0) the speed cap is the
+    // curves' (none on a straight lane) before the goal, the stop's after it.
+    let cap = |closed: bool| planner.profile().speed_cap(108.0, closed);
+    assert!(cap(false).is_infinite() && cap(true) < 9.5, "{} {}", cap(false), cap(true));
+}
+
+#[test]
+fn a_route_reaches_as_far_as_the_run_can_drive() {
+    // The goal is on the first lane; the ego can drive 40 s x 12 m/s = 480 m, so the route goes
+    // on over b and into c (the 150 m beyond the goal lane that used to end it stop within b,
+    // and an ego past a missed goal ran off the end of its route).
+    let text = r#"name = "reach"
+duration = 40.0
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [100.0, 0.0]]
+width = 3.5
+successors = ["b"]
+[[map.lanes]]
+id = "b"
+centerline = [[100.0, 0.0], [400.0, 0.0]]
+width = 3.5
+successors = ["c"]
+[[map.lanes]]
+id = "c"
+centerline = [[400.0, 0.0], [1000.0, 0.0]]
+width = 3.5
+[ego]
+x = 5.0
+y = 0.0
+yaw = 0.0
+v = 12.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 12.0
+[ego.goal]
+polygons = [[[40.0, -1.75], [60.0, -1.75], [60.0, 1.75], [40.0, 1.75]]]
+"#;
+    let sc = planner::io::scenario::parse("reach.toml", text).unwrap_or_else(|e| panic!("{e}"));
+    let ids: Vec<&str> = sc.ego.route.iter().map(|&i| sc.map.lanes[i].id.as_str()).collect();
+    assert_eq!(ids, ["a", "b", "c"]);
+    assert!(sc.ego.reference.length() >= 480.0, "{}", sc.ego.reference.length());
+}

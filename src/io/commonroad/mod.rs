@@ -33,7 +33,7 @@ use crate::io::build::goal_target;
 use crate::io::map::build_map;
 use crate::io::raw::{RawAgent, RawEgo, RawMap, RawOtherEgo, RawPolygon, RawScenario};
 use crate::routing::{
-    extended, goal_station, route_reference, route_to_goal, route_towards, straightest, ROUTE_BEYOND_GOAL,
+    extended, goal_station, route_reference, route_to_goal, route_towards, run_reach, straightest, ROUTE_BEYOND_GOAL,
 };
 use crate::scene::{CommonRoadInfo, Map};
 use crate::source::Source;
@@ -159,10 +159,6 @@ fn scenario(x: &Xml, name: &str, params: &CommonRoadParams) -> Res<Import> {
             a
         }));
     }
-    let mut egos = Vec::with_capacity(problems.len());
-    for p in &problems {
-        egos.push(ego(x, root, p, k_ref, dt, &map, params, &vehicle, &mut notes)?);
-    }
     // How long to run: to the end of the latest goal window, else of the recording, within
     // `max_duration` (extended to let a late window open).
     let goal_end = problems
@@ -180,6 +176,10 @@ fn scenario(x: &Xml, name: &str, params: &CommonRoadParams) -> Res<Import> {
     let duration = ((end_step - k_ref as f64) * dt).min(cap).max(dt);
     if (end_step - k_ref as f64) * dt > cap + 1e-9 {
         notes.push(format!("the scenario runs {duration:.1} s (commonroad.max_duration), not to its end"));
+    }
+    let mut egos = Vec::with_capacity(problems.len());
+    for p in &problems {
+        egos.push(ego(x, root, p, k_ref, dt, duration, &map, params, &vehicle, &mut notes)?);
     }
     let mut egos = egos.into_iter().zip(logged);
     let (ego, logged_ego) = egos.next().ok_or_else(|| x.err(root, "expected a <planningProblem> element"))?;
@@ -215,6 +215,7 @@ fn ego(
     p: &Problem,
     k_ref: i64,
     dt: f64,
+    duration: f64,
     map: &Map,
     params: &CommonRoadParams,
     vehicle: &crate::config::VehicleType,
@@ -256,6 +257,7 @@ fn ego(
     let src = Source::detached(x.file);
     let goal = crate::io::build::build_goal(&raw, "ego", map, &src)?;
     let pos = v2(raw.x, raw.y);
+    let reach = run_reach(map, raw.v.max(params.default_speed), duration);
     let tag = format!("planning problem {}", p.id);
     // Every lanelet under the initial state, best matching first (overlapping lanelets of an
     // intersection or a lane's fork all hold the start): the first from which a lane route reaches
@@ -295,9 +297,9 @@ fn ego(
                     map.lanes[start].id, map.lanes[candidates[0]].id
                 ));
             }
-            extended(map, route, ROUTE_BEYOND_GOAL)
+            extended(map, route, ROUTE_BEYOND_GOAL.max(reach))
         }
-        None => straightest(map, candidates[0], 300.0),
+        None => straightest(map, candidates[0], reach.max(300.0)),
     };
     let reference = route_reference(map, &route, pos);
     // Where no lane on the route has set a limit yet, the ego keeps its initial speed, at least
