@@ -64,10 +64,11 @@ impl Pattern {
 
 /// Settings for SCP subproblems: data updates allowed (no presolve, structural zeros kept), and
 /// accuracy matched to a subproblem whose solution is only a step of an outer loop: duality gap
-/// 1e-4 (absolute and relative, on the equilibrated problem), feasibility 1e-5. At a gap of 1e-5
-/// the warm-started cycle of the plan bench took 11 interior-point iterations instead of 10, and
-/// no tolerance up to 1e-3 gave fewer. Iterative refinement is off (it changed no closed-loop
-/// result and cost a quarter of the time). Clarabel's own equilibration is off: see [`Scaled`].
+/// and feasibility 1e-5 (on the equilibrated problem). A gap of 1e-4 saves one of the plan
+/// bench's 11 warm-cycle interior-point iterations (none up to 1e-3 saves more), but moved the
+/// corpus replay to 99 accepted files, 100 goals and 22 collision files (101 / 101 / 20 at 1e-5).
+/// Iterative refinement is off (it changed no closed-loop result and cost a quarter of the
+/// time). Clarabel's own equilibration is off: see [`Scaled`].
 fn settings(max_iter: u32) -> Result<DefaultSettings<f64>, QpError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
@@ -165,8 +166,8 @@ struct Scaled {
     d: Vec<f64>,
 }
 
-/// Ruiz passes: on the plan bench's warm cycle 1 pass took 14 interior-point iterations, 2 to 40
-/// passes 10 (clarabel's default is 10 passes; each costs about 2 % of a QP solve).
+/// Ruiz passes: on the plan bench's warm cycle 1 pass took 14 interior-point iterations, 3 to 40
+/// passes 11 (clarabel's default is 10 passes; each costs about 1 % of a QP solve).
 const EQUILIBRATION_PASSES: usize = 3;
 /// Bounds on each cumulative scale factor (clarabel's defaults).
 const SCALE_BOUNDS: (f64, f64) = (1e-4, 1e4);

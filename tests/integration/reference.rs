@@ -2,7 +2,7 @@
 //! NGSIM file, IPOPT (through CasADi, tests/casadi/reference.py, PyPI packages in a venv under
 //! target/) solves the planner's dumped problem from the planner's own initial guess, and its
 //! inputs are scored with the planner's objective. The planner's cold plan must reach IPOPT's
-//! cost: within 1 % on most problems, never far above it, and never stop at its initial guess
+//! cost: within 1 % (or below it) on every problem, and never stop at its initial guess
 //! where IPOPT improves on it. (Timings are not asserted here; the README table has them.)
 
 use std::process::Command;
@@ -65,5 +65,5 @@ fn cold_plans_reach_the_cost_ipopt_finds() {
             "{name}: the plan is its initial guess, which IPOPT improves on"
         );
     }
-    assert!(within >= 11, "only {within} of 13 within 1 %: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(within == 13, "only {within} of 13 within 1 %: {}", String::from_utf8_lossy(&out.stderr));
 }
