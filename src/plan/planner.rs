@@ -86,7 +86,7 @@ impl Planner {
 
     /// The speed aimed for at the snapshot.
     pub fn desired_speed(&self, snap: &Snapshot) -> f64 {
-        desired_speed(&self.ego, snap)
+        speed_target(&self.ego, snap.t, station(&self.ego, snap))
     }
 
     /// The planning problem of a snapshot.
@@ -147,13 +147,14 @@ fn assemble<'a>(
 ) -> Problem<'a> {
     let x0 = to_state(&snap.state);
     let field = snap.perception.field.as_ref();
+    let station = station(ego, snap);
     Problem {
         x0,
         u_prev: snap.u_prev,
         model: *model,
         footprint,
         profile,
-        desired_speed: desired_speed(ego, snap),
+        desired_speed: speed_target(ego, snap.t, station),
         field,
         obstacles: &snap.perception.obstacles,
         ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
@@ -164,15 +165,12 @@ fn assemble<'a>(
             .filter(|g| !g.shapes.is_empty())
             .and_then(|g| g.time)
             .map(|[t0, t1]| [t0 - snap.t, t1 - snap.t]),
-        road_closed: profile.road_ends && {
-            let s = ego.reference.project(snap.state.pose.centre(&ego.body)).s;
-            ego.goal_exit.or(ego.goal_station).is_none_or(|g| s > g)
-        },
+        road_closed: profile.road_ends && ego.goal_exit.or(ego.goal_station).is_none_or(|g| station > g),
     }
 }
 
-/// The speed `ego` aims for at the snapshot (from its footprint centre's station).
-fn desired_speed(ego: &Ego, snap: &Snapshot) -> f64 {
-    let c = snap.state.pose.centre(&ego.body);
-    speed_target(ego, snap.t, ego.reference.project(c).s)
+/// The station of `ego`'s footprint centre along its reference at the snapshot (the speed policy
+/// and the road's end read it).
+fn station(ego: &Ego, snap: &Snapshot) -> f64 {
+    ego.reference.project(snap.state.pose.centre(&ego.body)).s
 }
