@@ -75,11 +75,18 @@ pub struct PlanParams {
     /// the ego yield to where an agent was, not to where it will be).
     pub time_indexed_field: bool,
     /// Risk budget: the footprint risk of the agents' part of the field (MAF + VRF) of the agents
-    /// not more than one ego length behind it is kept at or below this, softly [risk]. Risk from
-    /// traffic behind stays in the cost but does not push the ego (it would otherwise speed away
-    /// from a follower). Default 60 (our choice: about a walking pedestrian's VRF 2 m ahead of it,
+    /// not more than one and a half ego lengths behind it is kept at or below this, softly
+    /// [risk]. Risk from traffic behind does not push the ego (it would otherwise speed away
+    /// from a follower); `risk_behind_weight` says how much of it the cost keeps. Default 60 (our choice: about a walking pedestrian's VRF 2 m ahead of it,
     /// or a car's MAF a third of the way along a 9 m/s path).
     pub risk_budget: f64,
+    /// Weight in the cost of the footprint risk of the followers: agents behind the ego's rear,
+    /// in its lane (beside it by less than its width) at the planning instant [-]. Default 0: a
+    /// follower predicted at its own speed drives through an ego that brakes, so its field
+    /// rewards braking in front of it (recorded followers then ran into the ego); the risk
+    /// budget leaves followers out, and the keep-out covers them only where they are not
+    /// predicted ahead of the ego. 1 is the whole field.
+    pub follower_risk_weight: f64,
     /// Clearance kept between the ego's covering circles and the predicted agents' [m]. Default 0.3.
     pub collision_margin: f64,
     /// Agent modes at least this likely are kept out of (each agent's most likely mode always) [-].
@@ -173,6 +180,7 @@ impl Default for PlanParams {
             road_slack_quadratic: 1e5,
             time_indexed_field: true,
             risk_budget: 60.0,
+            follower_risk_weight: 0.0,
             collision_margin: 0.3,
             collision_min_probability: 0.2,
             collision_slack_linear: 2e4,
@@ -254,6 +262,7 @@ impl PlanParams {
             c.within(name, v, 1e-12, 1e9, "a positive penalty")?;
         }
         c.within("risk_budget", self.risk_budget, 1e-9, 1e9, "a positive risk budget")?;
+        c.within("follower_risk_weight", self.follower_risk_weight, 0.0, 1.0, "a weight in [0, 1]")?;
         c.within("collision_margin", self.collision_margin, 0.0, 10.0, "a clearance [m]")?;
         c.within("collision_min_probability", self.collision_min_probability, 0.0, 1.0, "a probability")?;
         c.count("footprint_samples_long", self.footprint_samples_long, 1, 32)?;

@@ -121,6 +121,8 @@ pub struct Split {
     /// Agents left out by a selection (zero without one).
     pub others: (f64, Vec2),
     pub road: (f64, Vec2),
+    /// The road and every agent at its cost weight (1 without weights).
+    pub cost: (f64, Vec2),
 }
 
 /// The rasterised field, by component.
@@ -243,15 +245,24 @@ impl Field {
     /// wider, conservative sigma), and each VRF kernel moves along its VRU's velocity. The road
     /// does not move. `None` is the paper's field at the prediction time.
     pub fn value_grad_split_at(&self, p: Vec2, tau: Option<f64>) -> Split {
-        self.value_grad_split_masked(p, tau, None)
+        self.value_grad_split_masked(p, tau, None, None)
     }
 
     /// As [`Field::value_grad_split_at`], with the agents split by `selected` (indexed like
-    /// `self.agents`): selected agents go to `agents`, the rest to `others`.
-    pub fn value_grad_split_masked(&self, p: Vec2, tau: Option<f64>, selected: Option<&[bool]>) -> Split {
+    /// `self.agents`): selected agents go to `agents`, the rest to `others`; `cost` weighs each
+    /// agent by `cost_weights` (same indexing; 1 without).
+    pub fn value_grad_split_masked(
+        &self,
+        p: Vec2,
+        tau: Option<f64>,
+        selected: Option<&[bool]>,
+        cost_weights: Option<&[f64]>,
+    ) -> Split {
         let mut agents = (0.0, Vec2::zeros());
         let mut others = (0.0, Vec2::zeros());
+        let mut weighted = (0.0, Vec2::zeros());
         let pick = |i: usize| selected.is_none_or(|m| m.get(i).copied().unwrap_or(true));
+        let weight = |i: usize| cost_weights.map_or(1.0, |w| w.get(i).copied().unwrap_or(1.0));
         let mut road = (self.road.as_ref().map_or(0.0, |r| r.off_road(p)), Vec2::zeros());
         for (i, a) in self.agents.iter().enumerate() {
             if let Component::Vrf(f) = &a.component {
@@ -262,6 +273,8 @@ impl Field {
                 let acc = if pick(i) { &mut agents } else { &mut others };
                 acc.0 += fv;
                 acc.1 += fg;
+                weighted.0 += weight(i) * fv;
+                weighted.1 += fg * weight(i);
             }
         }
         let idx = self.point_index();
@@ -274,6 +287,8 @@ impl Field {
                         let acc = if pick(agent as usize) { &mut agents } else { &mut others };
                         acc.0 += fv;
                         acc.1 += fg;
+                        weighted.0 += weight(agent as usize) * fv;
+                        weighted.1 += fg * weight(agent as usize);
                     }
                 }
             }
@@ -284,7 +299,8 @@ impl Field {
                 road.1 += fg;
             }
         });
-        Split { agents, others, road }
+        let cost = (road.0 + weighted.0, road.1 + weighted.1);
+        Split { agents, others, road, cost }
     }
 
     /// Rasterises every component into `layers` (cleared first).

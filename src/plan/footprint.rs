@@ -145,11 +145,12 @@ impl Footprint {
         agg: FootprintAggregation,
         sharpness: f64,
     ) -> FootprintRisk {
-        self.risk_samples(field, x, y, yaw, tau, selected, agg, sharpness).0
+        self.risk_samples(field, x, y, yaw, tau, selected, None, agg, sharpness).0
     }
 
-    /// As [`Footprint::risk_selected`], with the whole field's value and world gradient at each
-    /// sample (what [`Footprint::risk_curvature`] differentiates).
+    /// As [`Footprint::risk_selected`], with the total's value and world gradient at each sample
+    /// (what [`Footprint::risk_curvature`] differentiates). The total counts each agent at its
+    /// `cost_weights` entry (indexed like `field.agents`; 1 without).
     #[allow(clippy::too_many_arguments)]
     pub fn risk_samples(
         &self,
@@ -159,6 +160,7 @@ impl Footprint {
         yaw: f64,
         tau: Option<f64>,
         selected: Option<&[bool]>,
+        cost_weights: Option<&[f64]>,
         agg: FootprintAggregation,
         sharpness: f64,
     ) -> (FootprintRisk, Vec<(f64, Vec2)>) {
@@ -169,11 +171,11 @@ impl Footprint {
         let mut world = Vec::with_capacity(n_s);
         for b in &self.samples {
             let p = v2(x, y) + h * b.x + n * b.y;
-            let s = field.value_grad_split_masked(p, tau, selected);
+            let s = field.value_grad_split_masked(p, tau, selected, cost_weights);
             // dp/dyaw for a body point b = b.x n - b.y h.
             let dp_dyaw = n * b.x - h * b.y;
             let pose = |g: Vec2| Vector3::new(g.x, g.y, g.dot(&dp_dyaw));
-            let (value, grad) = (s.agents.0 + s.others.0 + s.road.0, s.agents.1 + s.others.1 + s.road.1);
+            let (value, grad) = s.cost;
             world.push((value, grad));
             tv.push(value);
             tg.push(pose(grad));
@@ -206,7 +208,8 @@ impl Footprint {
     /// sample's Hessian from forward differences of the analytic field gradient, carried through
     /// the pose (including the samples' turning with yaw) and the aggregation, then projected
     /// onto the positive semi-definite matrices (negative curvature clipped to zero). `at_samples`
-    /// are the field's values and gradients at the samples, as [`Footprint::risk_samples`] gives.
+    /// are the total's values and gradients at the samples, as [`Footprint::risk_samples`] gives
+    /// for the same `cost_weights`.
     #[allow(clippy::too_many_arguments)]
     pub fn risk_curvature(
         &self,
@@ -215,21 +218,19 @@ impl Footprint {
         y: f64,
         yaw: f64,
         tau: Option<f64>,
+        cost_weights: Option<&[f64]>,
         at_samples: &[(f64, Vec2)],
         agg: FootprintAggregation,
         sharpness: f64,
     ) -> Matrix3<f64> {
         let (h, n) = (heading(yaw), left_normal(heading(yaw)));
-        let grad_at = |p: Vec2| {
-            let s = field.value_grad_split_at(p, tau);
-            (s.agents.0 + s.others.0 + s.road.0, s.agents.1 + s.others.1 + s.road.1)
-        };
+        let grad_at = |p: Vec2| field.value_grad_split_masked(p, tau, None, cost_weights).cost.1;
         let n_s = self.samples.len();
         let (mut vals, mut grads, mut hess) =
             (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
         for (b, &(f, g)) in self.samples.iter().zip(at_samples) {
             let p = v2(x, y) + h * b.x + n * b.y;
-            let (gx, gy) = (grad_at(p + v2(CURVATURE_STEP, 0.0)).1, grad_at(p + v2(0.0, CURVATURE_STEP)).1);
+            let (gx, gy) = (grad_at(p + v2(CURVATURE_STEP, 0.0)), grad_at(p + v2(0.0, CURVATURE_STEP)));
             let (hxx, hyy) = ((gx.x - g.x) / CURVATURE_STEP, (gy.y - g.y) / CURVATURE_STEP);
             let hxy = 0.5 * ((gx.y - g.y) + (gy.x - g.x)) / CURVATURE_STEP;
             // p = (x, y) + R(yaw) b: dp/dyaw = n b.x - h b.y, d2p/dyaw2 = -(h b.x + n b.y).

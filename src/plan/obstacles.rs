@@ -12,6 +12,8 @@ use crate::scene::Agent;
 pub struct Circle {
     pub c: Vec2,
     pub r: f64,
+    /// The agent it covers (scenario index).
+    pub agent: usize,
 }
 
 /// Offsets along the body and the radius of the circles covering a `length` x `width` box.
@@ -47,7 +49,7 @@ impl Obstacles {
                     let t = k as f64 * dt;
                     let Some((pos, yaw)) = pose_at(m, t, pr.state.yaw) else { continue };
                     let h = heading(yaw);
-                    circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r }));
+                    circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r, agent: pr.agent }));
                 }
             }
         }

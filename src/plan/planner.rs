@@ -148,6 +148,12 @@ fn assemble<'a>(
     let x0 = to_state(&snap.state);
     let field = snap.perception.field.as_ref();
     let station = station(ego, snap);
+    let (ahead, followers) = Problem::ahead_and_followers(field, footprint, &x0, |a| snap.perception.position(a));
+    let cost_weights = field
+        .agents
+        .iter()
+        .map(|a| if followers.binary_search(&a.agent).is_ok() { params.follower_risk_weight } else { 1.0 })
+        .collect();
     Problem {
         x0,
         u_prev: snap.u_prev,
@@ -157,7 +163,9 @@ fn assemble<'a>(
         desired_speed: speed_target(ego, snap.t, station),
         field,
         obstacles: &snap.perception.obstacles,
-        ahead: Problem::ahead_mask(field, footprint, &x0, |a| snap.perception.position(a)),
+        ahead,
+        followers,
+        cost_weights,
         vehicle,
         params,
         goal_window: ego

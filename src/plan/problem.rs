@@ -30,9 +30,19 @@ pub struct Problem<'a> {
     /// Predicted agent occupancy per step (kept out of with a margin).
     pub obstacles: &'a Obstacles,
     /// Which of the field's agents the risk budget covers (indexed like `field.agents`): those not
-    /// more than one and a half ego lengths behind the ego at the planning instant. Risk from
-    /// traffic behind stays in the cost but does not push the ego.
+    /// more than one and a half ego lengths behind the ego at the planning instant, and not
+    /// followers. Risk from traffic behind does not push the ego.
     pub ahead: Vec<bool>,
+    /// The followers (scenario indices, sorted): agents behind the ego's rear and beside it by
+    /// less than its width at the planning instant, in its lane. A follower predicted at its own
+    /// speed drives through an ego in front of it, so its field, and keeping out of where it is
+    /// predicted ahead of the ego, reward braking in front of it (and recorded followers then
+    /// run into the ego). Their risk enters the cost at `follower_risk_weight`; the ego keeps out
+    /// of their predicted occupancy only where it is not ahead of the ego, and their intrusion
+    /// does not count in the warm start's and the initial guesses' clearance tests.
+    pub followers: Vec<usize>,
+    /// Each field agent's weight in the risk cost (indexed like `field.agents`).
+    pub cost_weights: Vec<f64>,
     pub vehicle: &'a VehicleParams,
     pub params: &'a PlanParams,
     /// A timed goal's window [s], relative to the planning instant (a goal with a place): the
@@ -100,18 +110,29 @@ impl Problem<'_> {
         }
     }
 
-    /// The risk budget's agent mask for an ego at `x0` (see [`Problem::ahead`]): the field's agents
-    /// whose position (from `position`, by scenario agent index) is not behind the ego.
-    pub fn ahead_mask(
+    /// The risk budget's agent mask and the followers for an ego at `x0` (see [`Problem::ahead`]
+    /// and [`Problem::followers`]), from the field's agents' positions (`position`, by scenario
+    /// agent index).
+    pub fn ahead_and_followers(
         field: &Field,
         footprint: &Footprint,
         x0: &State,
         position: impl Fn(usize) -> Option<Vec2>,
-    ) -> Vec<bool> {
+    ) -> (Vec<bool>, Vec<usize>) {
         let c = footprint.center(x0[0], x0[1], x0[YAW]);
-        let h = heading(x0[YAW]);
-        let behind = -1.5 * footprint.length;
-        field.agents.iter().map(|a| position(a.agent).is_none_or(|p| (p - c).dot(&h) > behind)).collect()
+        let (h, n) = (heading(x0[YAW]), crate::geometry::left_normal(heading(x0[YAW])));
+        let rel = |a: usize| position(a).map(|p| ((p - c).dot(&h), (p - c).dot(&n)));
+        let follows =
+            |a: usize| rel(a).is_some_and(|(lon, lat)| lon < -0.5 * footprint.length && lat.abs() < footprint.width);
+        let ahead = field
+            .agents
+            .iter()
+            .map(|a| !follows(a.agent) && rel(a.agent).is_none_or(|(lon, _)| lon > -1.5 * footprint.length))
+            .collect();
+        let mut followers: Vec<usize> = field.agents.iter().map(|a| a.agent).filter(|&a| follows(a)).collect();
+        followers.sort_unstable();
+        followers.dedup();
+        (ahead, followers)
     }
 
     /// The steering bound at speed `v` and its derivative: the vehicle's, tightened so that the
@@ -170,6 +191,7 @@ impl Problem<'_> {
             x[YAW],
             tau,
             Some(&self.ahead),
+            Some(&self.cost_weights),
             p.footprint_aggregation,
             p.smooth_max_sharpness,
         );
@@ -278,7 +300,15 @@ impl Problem<'_> {
                 let d = c - a.c;
                 let dist = d.norm();
                 let clearance = r_ego + a.r + self.params.collision_margin;
-                intrusion = intrusion.max(clearance - dist);
+                // A follower's circle ahead of the ego's (within 60 degrees of straight ahead)
+                // is no constraint (see `followers`), and a follower's intrusion does not count.
+                let follower = self.followers.binary_search(&a.agent).is_ok();
+                if follower && d.dot(&h) < -0.5 * dist {
+                    continue;
+                }
+                if !follower {
+                    intrusion = intrusion.max(clearance - dist);
+                }
                 if dist - clearance < COLLISION_REACH {
                     let normal = if dist > 1e-6 { d / dist } else { -h };
                     pairs.push((dist - clearance, KeepOut { offset, normal, agent: a.c, clearance }));

@@ -126,6 +126,7 @@ impl Term {
                             x[Y],
                             x[YAW],
                             tau,
+                            Some(&p.cost_weights),
                             &steps[k].samples,
                             w.footprint_aggregation,
                             w.smooth_max_sharpness,

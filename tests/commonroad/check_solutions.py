@@ -5,10 +5,16 @@ Usage: python check_solutions.py SCENARIO.xml SOLUTION.xml [SCENARIO.xml SOLUTIO
 
 For each pair, prints one JSON line with the outcome of the drivability checker's checks:
 starts_at_correct_state, solution_feasible (kinematic feasibility of the declared vehicle model
-and type), obstacle_collision (against the scenario's obstacles), boundary_collision (road
-boundary by aligned triangulation), goal_reached and solved_all_problems. A failed check records
-its exception text. Exit code 0 when every pair passed the start, feasibility, obstacle, boundary
-and all-problems checks, 1 otherwise.
+and type), obstacle_collision (against the scenario's obstacles), boundary_collision (the road
+boundary as the checker's own `valid_solution` builds it: the lanelet network's triangulation),
+ego_collision (the egos of a multi-problem file against each other), goal_reached and
+solved_all_problems; and, as information, boundary_collision_aligned (the stricter road boundary
+from `create_road_boundary_obstacle(method="aligned_triangulation")`, which also closes
+sub-millimetre seams between lanelets). Where the checker's own triangulation fails on a file
+(an internal error such as "list.remove(x): x not in list", not a collision), boundary_collision
+takes the aligned triangulation's verdict and boundary_method says so. A failed check records its exception text. Exit code 0
+when every pair passed the start, feasibility, obstacle, boundary, ego and all-problems checks
+(the checks `valid_solution` makes, without the goal), 1 otherwise.
 Obstacles named with --ignore-obstacle (the logged ego a scenario keeps) are removed first.
 """
 import json
@@ -22,7 +28,7 @@ from commonroad_dc.boundary.boundary import create_road_boundary_obstacle
 from commonroad_dc.pycrcc import CollisionChecker
 
 
-def boundary_collision(scenario, planning_problems, solution):
+def boundary_collision_aligned(scenario, planning_problems, solution):
     _, road_boundary = create_road_boundary_obstacle(scenario, method="aligned_triangulation")
     checker = CollisionChecker()
     checker.add_collision_object(road_boundary)
@@ -33,6 +39,19 @@ def boundary_collision(scenario, planning_problems, solution):
     return False
 
 
+def boundary_collision(scenario, planning_problems, solution, method):
+    try:
+        out = sc.boundary_collision(scenario, planning_problems, solution)
+        method["boundary_method"] = "triangulation"
+        return out
+    except sc.CollisionException:
+        method["boundary_method"] = "triangulation"
+        raise
+    except Exception as e:  # the triangulation itself failed on this file
+        method["boundary_method"] = "aligned_triangulation (triangulation failed: " + (str(e) or type(e).__name__) + ")"
+        return boundary_collision_aligned(scenario, planning_problems, solution)
+
+
 def check(scenario_path, solution_path, ignore):
     scenario, planning_problems = CommonRoadFileReader(scenario_path).open()
     for oid in ignore:
@@ -40,13 +59,16 @@ def check(scenario_path, solution_path, ignore):
         if obstacle is not None:
             scenario.remove_obstacle(obstacle)
     solution = CommonRoadSolutionReader.open(solution_path)
+    method = {}
     checks = {
         "starts_at_correct_state": lambda: sc.starts_at_correct_state(solution, planning_problems),
         "solution_feasible": lambda: all(v[0] for v in sc.solution_feasible(solution, scenario.dt, planning_problems).values()),
         "obstacle_collision": lambda: sc.obstacle_collision(scenario, planning_problems, solution),
-        "boundary_collision": lambda: boundary_collision(scenario, planning_problems, solution),
+        "boundary_collision": lambda: boundary_collision(scenario, planning_problems, solution, method),
+        "ego_collision": lambda: sc.ego_collision(scenario, planning_problems, solution),
         "goal_reached": lambda: sc.goal_reached(scenario, planning_problems, solution),
         "solved_all_problems": lambda: sc.solved_all_problems(planning_problems, solution),
+        "boundary_collision_aligned": lambda: boundary_collision_aligned(scenario, planning_problems, solution),
     }
     out = {"scenario": str(scenario.scenario_id), "solution": solution_path}
     for name, fn in checks.items():
@@ -55,11 +77,12 @@ def check(scenario_path, solution_path, ignore):
         except Exception as e:  # a failed check raises; record why
             out[name] = "failed: " + (str(e) or type(e).__name__) + (
                 " <- " + str(e.__cause__) if e.__cause__ else "")
-    # Pass: every problem solved, starting right, feasible (True), without obstacle collision and
-    # inside the road boundary (False, not an exception).
+    out.update(method)
+    # Pass: every problem solved, starting right, feasible (True), without obstacle or ego
+    # collision and inside the road boundary (False, not an exception).
     out["passed"] = out["starts_at_correct_state"] is True and out["solution_feasible"] is True \
         and out["obstacle_collision"] is False and out["boundary_collision"] is False \
-        and out["solved_all_problems"] is True
+        and out["ego_collision"] is False and out["solved_all_problems"] is True
     return out
 
 

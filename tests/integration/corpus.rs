@@ -163,3 +163,19 @@ fn shards_merge_to_the_single_run() {
     let r = planner(&["replay", "--scenarios", &input, "--out", &merged, "--shard", "3/2"]);
     assert_eq!(r.status.code(), Some(2));
 }
+
+#[test]
+fn a_faster_follower_merging_behind_the_ego_does_not_run_into_it() {
+    // ZAM_Tutorial-1_2: a car in the left lane behind the ego, blocked by a parked car, merges
+    // behind it at 23 m/s. Its field and its predicted occupancy ahead of the ego made braking
+    // in front of it the cheapest plan, and the recorded car ran into the ego at 2.4 s. With
+    // followers out of the cost and the budget, and kept out of only where they are not
+    // predicted ahead of the ego (`plan.follower_risk_weight`), the ego keeps clear.
+    let dir = folder_of("follower", &["ZAM_Tutorial-1_2_T-1.xml".to_string()]);
+    let out = dir.join("out");
+    let run = planner(&["replay", "--scenarios", &dir.display().to_string(), "--out", &out.display().to_string()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let rows = summary(&out);
+    assert_eq!(rows.len(), 1);
+    assert!(rows[0]["collision"].is_null(), "{}", rows[0]);
+}

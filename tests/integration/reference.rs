@@ -10,7 +10,7 @@ use std::process::Command;
 use crate::common::{path_str, root};
 
 /// The problem the dump describes entirely: the field of the planning instant for every step,
-/// no risk budget and no keep-out constraints (their penalties 0), a grid that covers any plan,
+/// no risk budget and no keep-out constraints (their penalties 0), every agent's risk in the cost, a grid that covers any plan,
 /// and the corridor on the footprint centre (the CasADi model's), at the default road penalty.
 pub const MATCHED: &str = r#"
 [grid]
@@ -23,6 +23,7 @@ risk_slack_linear = 0.0
 risk_slack_quadratic = 0.0
 collision_slack_linear = 0.0
 collision_slack_quadratic = 0.0
+follower_risk_weight = 1.0
 "#;
 
 #[test]
