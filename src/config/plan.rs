@@ -81,7 +81,7 @@ pub struct PlanParams {
     /// or a car's MAF a third of the way along a 9 m/s path).
     pub risk_budget: f64,
     /// Weight in the cost of the footprint risk of the followers: agents behind the ego's rear,
-    /// in its lane (beside it by less than its width) at the planning instant [-]. Default 0: a
+    /// in its lane (beside it by less than its width) at the planning instant [-]. Default 0. A
     /// follower predicted at its own speed drives through an ego that brakes, so its field
     /// rewards braking in front of it (recorded followers then ran into the ego); the risk
     /// budget leaves followers out, and the keep-out covers them only where they are not
