@@ -1,14 +1,15 @@
 """Checks planner solution files with the CommonRoad reference tools.
 
 Usage: python check_solutions.py SCENARIO.xml SOLUTION.xml [SCENARIO.xml SOLUTION.xml ...]
-       [--ignore-obstacle SCENARIO_NAME:ID ...]
+       [--ignore-obstacle SCENARIO_NAME:ID ...] [--with-aligned]
 
 For each pair, prints one JSON line with the outcome of the drivability checker's checks:
 starts_at_correct_state, solution_feasible (kinematic feasibility of the declared vehicle model
 and type), obstacle_collision (against the scenario's obstacles), boundary_collision (the road
 boundary as the checker's own `valid_solution` builds it: the lanelet network's triangulation),
 ego_collision (the egos of a multi-problem file against each other), goal_reached and
-solved_all_problems; and, as information, boundary_collision_aligned (the stricter road boundary
+solved_all_problems; and, as information with --with-aligned (it builds a second boundary, about
+as slow as the first), boundary_collision_aligned (the stricter road boundary
 from `create_road_boundary_obstacle(method="aligned_triangulation")`, which also closes
 sub-millimetre seams between lanelets). Where the checker's own triangulation fails on a file
 (an internal error such as "list.remove(x): x not in list", not a collision), boundary_collision
@@ -52,7 +53,7 @@ def boundary_collision(scenario, planning_problems, solution, method):
         return boundary_collision_aligned(scenario, planning_problems, solution)
 
 
-def check(scenario_path, solution_path, ignore):
+def check(scenario_path, solution_path, ignore, with_aligned):
     scenario, planning_problems = CommonRoadFileReader(scenario_path).open()
     for oid in ignore:
         obstacle = scenario.obstacle_by_id(oid)
@@ -68,8 +69,9 @@ def check(scenario_path, solution_path, ignore):
         "ego_collision": lambda: sc.ego_collision(scenario, planning_problems, solution),
         "goal_reached": lambda: sc.goal_reached(scenario, planning_problems, solution),
         "solved_all_problems": lambda: sc.solved_all_problems(planning_problems, solution),
-        "boundary_collision_aligned": lambda: boundary_collision_aligned(scenario, planning_problems, solution),
     }
+    if with_aligned:
+        checks["boundary_collision_aligned"] = lambda: boundary_collision_aligned(scenario, planning_problems, solution)
     out = {"scenario": str(scenario.scenario_id), "solution": solution_path}
     for name, fn in checks.items():
         try:
@@ -89,9 +91,12 @@ def check(scenario_path, solution_path, ignore):
 def main(argv):
     ignore = {}
     args = []
+    with_aligned = False
     it = iter(argv)
     for a in it:
-        if a == "--ignore-obstacle":
+        if a == "--with-aligned":
+            with_aligned = True
+        elif a == "--ignore-obstacle":
             name, oid = next(it).rsplit(":", 1)
             ignore.setdefault(name, []).append(int(oid))
         else:
@@ -103,7 +108,7 @@ def main(argv):
     for scenario_path, solution_path in zip(args[::2], args[1::2]):
         try:
             name = scenario_path.rsplit("/", 1)[-1].rsplit(".", 1)[0]
-            out = check(scenario_path, solution_path, ignore.get(name, []))
+            out = check(scenario_path, solution_path, ignore.get(name, []), with_aligned)
         except Exception:
             out = {"scenario": scenario_path, "solution": solution_path, "passed": False,
                    "error": traceback.format_exc()}
