@@ -1,6 +1,7 @@
 //! Planning benchmark: one full replanning cycle of the risk-aware MPC (N = 50 at 0.1 s) on the
 //! shipped intersection scenario with its full field, warm-started from the previous cycle's
-//! plan shifted by one step, as in the closed loop.
+//! plan shifted by one step, as in the closed loop; cold plans on two NGSIM files; and the whole
+//! closed-loop replay.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -47,6 +48,18 @@ fn benches(c: &mut Criterion) {
         warm_clean
     );
     c.bench_function("mpc_cycle_n50", |b| b.iter(|| black_box(planner.plan(&snap1, Some(&warm)))));
+
+    // Cold plans (no warm start: initial guesses, iterations to convergence with the analytic
+    // curvature) on the two NGSIM files whose cold plans are the most expensive.
+    for name in ["USA_US101-4_1_T-1", "USA_US101-3_1_T-1"] {
+        let path = format!("{}/../shared/data/commonroad/{name}.xml", env!("CARGO_MANIFEST_DIR"));
+        let sc = planner::io::scenario::load(std::path::Path::new(&path)).expect("bench scenario");
+        let perception = Perception::observe(&sc, &sc.agents, 0.0, &cfg, None);
+        let mut planner = Planner::new(&sc.ego, &sc.map, &cfg);
+        let snap = Snapshot { t: 0.0, state: sc.ego.start, u_prev: Input::zeros(), perception: &perception };
+        let id = format!("cold_plan_{}", name.trim_end_matches("_T-1").trim_start_matches("USA_").to_lowercase());
+        c.bench_function(&id, |b| b.iter(|| black_box(planner.plan(&snap, None))));
+    }
 
     // The whole closed-loop replay of the same scenario (9 s of simulated time, 90 replans).
     let mut group = c.benchmark_group("replay");

@@ -5,6 +5,8 @@ use std::f64::consts::PI;
 
 /// A point or vector in the plane, in metres.
 pub type Vec2 = nalgebra::Vector2<f64>;
+/// A 2 x 2 matrix (the field's Hessian at a point).
+pub type Mat2 = nalgebra::Matrix2<f64>;
 
 /// Shorthand constructor.
 #[inline]

@@ -5,7 +5,7 @@
 //! `M_bar = (1/s_pt) int_0^s_pt m_v T (alpha v(s)^beta + gamma) ds`.
 
 use crate::config::{MafParams, SpeedUnit};
-use crate::geometry::{Polyline, Vec2};
+use crate::geometry::{Mat2, Polyline, Vec2};
 use crate::predict::Mode;
 
 use super::exp::exp_neg;
@@ -251,6 +251,42 @@ impl ModeField {
         // grad d^2 = 2 (p - foot); grad s = u inside the segment, 0 at a vertex.
         let (grad_s, grad_d2) = sg.foot_gradients(p, f);
         (value, grad_s * dv_ds + grad_d2 * dv_dd2)
+    }
+
+    /// Hessian at `p`, whose foot is `f` (zero beyond the cutoff), in the variables of
+    /// [`ModeField::value_grad_at`]: `V(s, D) = a(s) exp(-D / (2 sigma(s)^2))` with `D` the squared
+    /// distance, `a` quadratic and `sigma` linear in `s` (or clamped), chained through the foot's
+    /// arc length (linear in `p` inside a segment, fixed at a vertex) and `D`.
+    pub fn hessian_at(&self, p: Vec2, f: &Foot) -> Mat2 {
+        let sg = &self.tube.segs[f.seg];
+        let sh = &self.shapes[f.seg];
+        let s = sh.s0 + f.along;
+        let raw = sh.sigma0 + sh.sigma_slope * f.along;
+        let sigma = raw.clamp(self.sigma_min, self.sigma_max);
+        let inv_sigma = 1.0 / sigma;
+        let inv_s2 = inv_sigma * inv_sigma;
+        let dd = f.d2;
+        let x = 0.5 * dd * inv_s2;
+        if x > 0.5 * self.cutoff * self.cutoff {
+            return Mat2::zeros();
+        }
+        let ds = if raw < self.sigma_min || raw > self.sigma_max { 0.0 } else { sh.sigma_slope };
+        let e = exp_neg(-x);
+        let a = self.height(s);
+        let (a1, a2) = (2.0 * self.scale * (s - self.s_pt), 2.0 * self.scale);
+        let r = dd * ds * inv_s2 * inv_sigma; // D sigma' / sigma^3 = d(ln e)/ds
+        let g = a1 + a * r;
+        let v_s = e * g;
+        let v_d = -0.5 * a * e * inv_s2;
+        let v_dd = 0.25 * a * e * inv_s2 * inv_s2;
+        let v_sd = -0.5 * v_s * inv_s2 + a * e * ds * inv_s2 * inv_sigma;
+        let v_ss = e * r * g + e * (a2 + a1 * r - 3.0 * a * dd * ds * ds * inv_s2 * inv_s2);
+        let (gs, gd) = sg.foot_gradients(p, f);
+        let cross = gs * gd.transpose();
+        gs * gs.transpose() * v_ss
+            + (cross + cross.transpose()) * v_sd
+            + gd * gd.transpose() * v_dd
+            + sg.foot_hessian_d2(f) * v_d
     }
 
     /// Adds the mode's field to `out` over `grid`.

@@ -10,7 +10,7 @@ pub mod tube;
 pub mod vrf;
 
 use crate::config::Config;
-use crate::geometry::{Polyline, Vec2};
+use crate::geometry::{Mat2, Polyline, Vec2};
 use crate::predict::Prediction;
 use crate::scene::{AgentClass, Map};
 
@@ -301,6 +301,40 @@ impl Field {
         });
         let cost = (road.0 + weighted.0, road.1 + weighted.1);
         Split { agents, others, road, cost }
+    }
+
+    /// The Hessian of the `cost` part of [`Field::value_grad_split_masked`] at `p` (the lane
+    /// terms and every agent at its cost weight; the off-road indicator has none), analytic on
+    /// each smooth piece of the field (the one the point lies on).
+    pub fn cost_hessian(&self, p: Vec2, tau: Option<f64>, cost_weights: Option<&[f64]>) -> Mat2 {
+        let weight = |i: usize| cost_weights.map_or(1.0, |w| w.get(i).copied().unwrap_or(1.0));
+        let mut hess = Mat2::zeros();
+        for (i, a) in self.agents.iter().enumerate() {
+            if let Component::Vrf(f) = &a.component {
+                let h = match tau {
+                    Some(t) => f.at_time(t).hessian(p),
+                    None => f.hessian(p),
+                };
+                hess += h * weight(i);
+            }
+        }
+        let idx = self.point_index();
+        idx.segments.for_each_foot(p, |t, foot| match idx.tubes[t] {
+            TubeRef::Mode { agent, mode } => {
+                let w = weight(agent as usize);
+                if let (Component::Maf(modes), true) = (&self.agents[agent as usize].component, w != 0.0) {
+                    let m = &modes[mode as usize];
+                    if tau.is_none_or(|t| m.foot_station(foot) >= m.station_at(t)) {
+                        hess += m.hessian_at(p, foot) * w;
+                    }
+                }
+            }
+            TubeRef::Lane(l) => {
+                let r = self.road.as_ref().expect("lane entries need a road");
+                hess += r.lane_hessian_at(&r.lanes[l as usize], p, foot);
+            }
+        });
+        hess
     }
 
     /// Rasterises every component into `layers` (cleared first).

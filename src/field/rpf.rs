@@ -12,7 +12,7 @@
 //! and carry no term either.
 
 use crate::config::RpfParams;
-use crate::geometry::{Polygon, Polyline, Vec2};
+use crate::geometry::{Mat2, Polygon, Polyline, Vec2};
 use crate::scene::Map;
 
 use super::exp::exp_neg;
@@ -146,6 +146,21 @@ impl RpfField {
                 (val, grad_d2 * (-val / (2.0 * sigma * sigma)))
             }
             _ => (0.0, Vec2::zeros()),
+        }
+    }
+
+    /// One lane term's Hessian at `p`, whose foot on that lane is `f`: `lambda exp(-D / (2
+    /// sigma^2))` chained through the squared distance `D`.
+    pub fn lane_hessian_at(&self, term: &LaneTerm, p: Vec2, f: &Foot) -> Mat2 {
+        let val = self.lane_value(term, f);
+        match (val > 0.0, self.shape(term.direction[f.seg])) {
+            (true, Some((_, sigma))) => {
+                let seg = &term.tube.segs[f.seg];
+                let (_, gd) = seg.foot_gradients(p, f);
+                let inv_s2 = 1.0 / (sigma * sigma);
+                gd * gd.transpose() * (0.25 * val * inv_s2 * inv_s2) - seg.foot_hessian_d2(f) * (0.5 * val * inv_s2)
+            }
+            _ => Mat2::zeros(),
         }
     }
 

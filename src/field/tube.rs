@@ -9,7 +9,7 @@
 //! the start or beyond the end is covered. Whenever `p` lies within the radius of its true
 //! nearest point, that point is the one found, in the grid and at a single point alike.
 
-use crate::geometry::{cross, Aabb, Vec2};
+use crate::geometry::{cross, Aabb, Mat2, Vec2};
 
 use super::grid::Grid;
 
@@ -71,6 +71,18 @@ impl Seg {
         let q = self.p + self.u * foot.along;
         let grad_s = if foot.at_vertex(self) { Vec2::zeros() } else { self.u };
         (grad_s, (p - q) * 2.0)
+    }
+
+    /// Hessian of the squared distance of the foot with respect to `p` (the arc length's is
+    /// zero on both pieces): `2 n n^T` inside the segment, where only the lateral offset
+    /// moves it, and `2 I` at a vertex.
+    pub fn foot_hessian_d2(&self, foot: &Foot) -> Mat2 {
+        if foot.at_vertex(self) {
+            Mat2::identity() * 2.0
+        } else {
+            let n = Vec2::new(-self.u.y, self.u.x);
+            n * n.transpose() * 2.0
+        }
     }
 
     /// Calls `f(i, j)` for the cells of `grid` whose centres may lie in the rectangle (a

@@ -3,7 +3,7 @@
 //! centred `mu_f = lambda_f |v_par|` ahead of the VRU along its heading.
 
 use crate::config::VrfParams;
-use crate::geometry::{heading, left_normal, Vec2};
+use crate::geometry::{heading, left_normal, Mat2, Vec2};
 use crate::scene::{AgentClass, AgentState};
 
 use super::grid::Grid;
@@ -61,6 +61,18 @@ impl VrfField {
         let v = self.h / den;
         let grad_q = self.t * (2.0 * a / l2) + n * (2.0 * b / w2);
         (v, grad_q * (-v / den))
+    }
+
+    /// Hessian at `p`: with `den = 1 + d^T M d` (`M = t t^T / l^2 + n n^T / w^2`), the value
+    /// `H / den` has Hessian `2 H g g^T / den^3 - 2 H M / den^2`, `g = 2 M d`.
+    pub fn hessian(&self, p: Vec2) -> Mat2 {
+        let d = p - self.centre;
+        let n = left_normal(self.t);
+        let (l2, w2) = (self.length * self.length, self.width * self.width);
+        let m = self.t * self.t.transpose() / l2 + n * n.transpose() / w2;
+        let den = 1.0 + d.dot(&(m * d));
+        let g = m * d * 2.0;
+        g * g.transpose() * (2.0 * self.h / (den * den * den)) - m * (2.0 * self.h / (den * den))
     }
 
     pub fn raster_add(&self, grid: &Grid, out: &mut [f64]) {

@@ -191,25 +191,23 @@ impl Footprint {
 /// Which second-order model of the footprint risk the QP gets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Curvature {
-    /// Each sample's Hessian from finite differences of the field gradient, PSD-projected
-    /// ([`Footprint::risk_curvature`]): two more field queries per sample, a model that is right
-    /// where the field is curved. Cold plans, which iterate to convergence, use it.
-    FiniteDifference,
+    /// Each sample's analytic Hessian of the field ([`Field::cost_hessian`]) carried through the
+    /// pose and the aggregation, PSD-projected ([`Footprint::risk_curvature`]): one more field
+    /// pass per sample, a model that is right where the field is curved. Cold plans, which
+    /// iterate to convergence, use it.
+    Analytic,
     /// The Gauss-Newton model the aggregate carries ([`Aggregate::hess`]), free with the value.
     /// Warm-started cycles, which take one step from the previous cycle's optimum, use it.
     GaussNewton,
 }
 
-/// Step of the finite differences of the field gradient [m].
-const CURVATURE_STEP: f64 = 1e-3;
-
 impl Footprint {
     /// A curvature model of the whole field's R_hat at pose (x, y, yaw) of the rear axle: each
-    /// sample's Hessian from forward differences of the analytic field gradient, carried through
-    /// the pose (including the samples' turning with yaw) and the aggregation, then projected
-    /// onto the positive semi-definite matrices (negative curvature clipped to zero). `at_samples`
-    /// are the total's values and gradients at the samples, as [`Footprint::risk_samples`] gives
-    /// for the same `cost_weights`.
+    /// sample's analytic Hessian of the field, carried through the pose (including the samples'
+    /// turning with yaw) and the aggregation, then projected onto the positive semi-definite
+    /// matrices (negative curvature clipped to zero). `at_samples` are the total's values and
+    /// gradients at the samples, as [`Footprint::risk_samples`] gives for the same
+    /// `cost_weights`.
     #[allow(clippy::too_many_arguments)]
     pub fn risk_curvature(
         &self,
@@ -224,20 +222,16 @@ impl Footprint {
         sharpness: f64,
     ) -> Matrix3<f64> {
         let (h, n) = (heading(yaw), left_normal(heading(yaw)));
-        let grad_at = |p: Vec2| field.value_grad_split_masked(p, tau, None, cost_weights).cost.1;
         let n_s = self.samples.len();
         let (mut vals, mut grads, mut hess) =
             (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
         for (b, &(f, g)) in self.samples.iter().zip(at_samples) {
             let p = v2(x, y) + h * b.x + n * b.y;
-            let (gx, gy) = (grad_at(p + v2(CURVATURE_STEP, 0.0)), grad_at(p + v2(0.0, CURVATURE_STEP)));
-            let (hxx, hyy) = ((gx.x - g.x) / CURVATURE_STEP, (gy.y - g.y) / CURVATURE_STEP);
-            let hxy = 0.5 * ((gx.y - g.y) + (gy.x - g.x)) / CURVATURE_STEP;
+            let hp = field.cost_hessian(p, tau, cost_weights);
             // p = (x, y) + R(yaw) b: dp/dyaw = n b.x - h b.y, d2p/dyaw2 = -(h b.x + n b.y).
             let dp = n * b.x - h * b.y;
             let ddp = -(h * b.x + n * b.y);
             let jac = nalgebra::Matrix2x3::new(1.0, 0.0, dp.x, 0.0, 1.0, dp.y);
-            let hp = nalgebra::Matrix2::new(hxx, hxy, hxy, hyy);
             let mut hs: Matrix3<f64> = jac.transpose() * hp * jac;
             hs[(2, 2)] += g.dot(&ddp);
             vals.push(f);

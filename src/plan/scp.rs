@@ -185,7 +185,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
     let max_iterations = if warm.is_some() { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
     // A cold plan iterates to convergence, where a model of the field's curvature pays; a warm
     // cycle steps once from the previous optimum and takes the free Gauss-Newton model.
-    let curvature = if is_warm { Curvature::GaussNewton } else { Curvature::FiniteDifference };
+    let curvature = if is_warm { Curvature::GaussNewton } else { Curvature::Analytic };
     let mut best = start(problem, warm);
     let mut trust = TrustRegion::new(p);
     let mut widened = false;

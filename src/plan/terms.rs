@@ -120,7 +120,7 @@ impl Term {
                     let tau = w.time_indexed_field.then_some(k as f64 * w.dt);
                     let hess = match curvature {
                         Curvature::GaussNewton => r.hess,
-                        Curvature::FiniteDifference => p.footprint.risk_curvature(
+                        Curvature::Analytic => p.footprint.risk_curvature(
                             p.field,
                             x[X],
                             x[Y],

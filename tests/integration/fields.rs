@@ -328,6 +328,46 @@ fn scene_gradient_matches_finite_differences() {
 }
 
 #[test]
+fn scene_hessian_matches_finite_differences_of_the_gradient() {
+    // Every component (MAF modes, lane terms, VRF kernels), at the field's time and moved along
+    // the prediction, with agents at cost weights.
+    let mut checked = 0;
+    for (name, seed) in [("intersection_left_turn", 7), ("pedestrian_crosswalk", 8), ("multi_lane", 9)] {
+        let (sc, f) = scene_field(name, &Config::default());
+        let mut rng = Rng::new(seed);
+        let weights: Vec<f64> = (0..f.agents.len()).map(|i| [1.0, 0.5, 0.0][i % 3]).collect();
+        let c = sc.ego.start_centre();
+        for k in 0..3000 {
+            let q = point(&mut rng, c + v2(-10.0, -8.0), c + v2(60.0, 8.0));
+            let tau = [None, Some(0.8), Some(2.5)][k % 3];
+            let w = (k % 2 == 0).then_some(weights.as_slice());
+            let grad = |x: Vec2| f.value_grad_split_masked(x, tau, None, w).cost.1;
+            let h = 1e-6;
+            let cols = [v2(h, 0.0), v2(0.0, h)].map(|o| (grad(q + o) - grad(q - o)) / (2.0 * h));
+            // Off the smooth pieces (a cutoff, a segment's end) the difference quotient is not a
+            // Hessian: a second step size must agree with the first.
+            let cols2 = [v2(2.0 * h, 0.0), v2(0.0, 2.0 * h)].map(|o| (grad(q + o) - grad(q - o)) / (4.0 * h));
+            let scale = 1.0 + cols[0].norm() + cols[1].norm();
+            if (cols[0] - cols2[0]).norm() + (cols[1] - cols2[1]).norm() > 1e-5 * scale {
+                continue;
+            }
+            let hess = f.cost_hessian(q, tau, w);
+            for (j, col) in cols.iter().enumerate() {
+                assert!(
+                    (hess.column(j) - col).norm() <= 1e-4 * scale,
+                    "{name} at {q:?} tau {tau:?}: column {j} {:?} vs {col:?}",
+                    hess.column(j)
+                );
+            }
+            if hess.norm() > 1e-9 {
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 3000, "{checked}");
+}
+
+#[test]
 fn per_agent_components_are_addressable_and_sum_to_the_scene() {
     let cfg = Config::default();
     let (sc, f) = scene_field("multi_lane", &cfg);

@@ -357,10 +357,10 @@ fn every_cost_term_model_matches_finite_differences_of_the_term() {
         for u in follow.iter_mut() {
             *u += Input::new(rng.uniform(-2.0, 2.0), rng.uniform(-0.3, 0.3));
         }
-        // The cold plans' finite-difference curvature and the warm cycles' Gauss-Newton model:
+        // The cold plans' analytic curvature and the warm cycles' Gauss-Newton model:
         // they differ in curvature only, never in gradient.
-        let (fd, gn) = (Curvature::FiniteDifference, Curvature::GaussNewton);
-        for (us, curvature) in [(plan.model_inputs(), fd), (follow.clone(), fd), (follow, gn)] {
+        let (an, gn) = (Curvature::Analytic, Curvature::GaussNewton);
+        for (us, curvature) in [(plan.model_inputs(), an), (follow.clone(), an), (follow, gn)] {
             let t = p.evaluate(us);
             let layout = Layout::new(p.n());
             let z = layout.point(&t.xs, &t.us, &slacks(&p, &t.xs, &t.steps));
@@ -423,7 +423,7 @@ fn predicted_and_actual_decrease_agree_for_small_steps() {
         let p = s.planner.problem(&snap);
         let t = p.evaluate(p.follow_route(SpeedTarget::Desired));
         let mut qp = Qp::default();
-        let z_bar = build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::FiniteDifference, &mut qp);
+        let z_bar = build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::Analytic, &mut qp);
         let layout = Layout::new(p.n());
         let dir: Vec<Input> = (0..p.n()).map(|_| Input::new(rng.uniform(-1.0, 1.0), rng.uniform(-0.1, 0.1))).collect();
         let mut ratios = vec![];
@@ -473,7 +473,7 @@ fn second_order_corrections_step_back_onto_curved_constraints() {
         let mut backend = Clarabel::new(100);
         for _ in 0..8 {
             let mut qp = Qp::default();
-            build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::FiniteDifference, &mut qp);
+            build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::Analytic, &mut qp);
             let z = backend.solve(&qp).expect("the QP solves").z;
             let cand = p.evaluate(layout.inputs(&z));
             if let Some(b) = second_order_rhs(&p, &layout, &qp, &z, &cand) {
