@@ -77,7 +77,7 @@ pub struct PlanParams {
     /// Risk budget: the footprint risk of the agents' part of the field (MAF + VRF) of the agents
     /// not more than one and a half ego lengths behind it is kept at or below this, softly
     /// [risk]. Risk from traffic behind does not push the ego (it would otherwise speed away
-    /// from a follower); `risk_behind_weight` says how much of it the cost keeps. Default 60 (our choice: about a walking pedestrian's VRF 2 m ahead of it,
+    /// from a follower); `follower_risk_weight` says how much of the followers' risk the cost keeps. Default 60 (our choice: about a walking pedestrian's VRF 2 m ahead of it,
     /// or a car's MAF a third of the way along a 9 m/s path).
     pub risk_budget: f64,
     /// Weight in the cost of the footprint risk of the followers: agents behind the ego's rear,

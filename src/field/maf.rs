@@ -23,6 +23,21 @@ struct SegShape {
     sigma_slope: f64,
 }
 
+/// What a mode's field and its derivatives share at a foot point.
+#[derive(Debug, Clone, Copy)]
+struct Local {
+    /// Arc length of the foot [m].
+    s: f64,
+    /// 1 / sigma and 1 / sigma^2 (sigma clamped).
+    inv_sigma: f64,
+    inv_s2: f64,
+    /// d sigma / ds (0 where sigma is clamped).
+    dsigma_ds: f64,
+    /// The cross-section exp(-d^2 / (2 sigma^2)) and the ridge height a(s).
+    e: f64,
+    a: f64,
+}
+
 /// The field of one predicted mode of one agent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModeField {
@@ -227,9 +242,9 @@ impl ModeField {
         self.shapes[f.seg].s0 + f.along
     }
 
-    /// Value and analytic gradient at `p`, whose foot is `f`.
-    pub fn value_grad_at(&self, p: Vec2, f: &Foot) -> (f64, Vec2) {
-        let sg = &self.tube.segs[f.seg];
+    /// The quantities at foot `f` that the value's derivatives share; `None` beyond the cutoff.
+    #[inline]
+    fn local(&self, f: &Foot) -> Option<Local> {
         let sh = &self.shapes[f.seg];
         let s = sh.s0 + f.along;
         let raw = sh.sigma0 + sh.sigma_slope * f.along;
@@ -238,18 +253,24 @@ impl ModeField {
         let inv_s2 = inv_sigma * inv_sigma;
         let x = 0.5 * f.d2 * inv_s2;
         if x > 0.5 * self.cutoff * self.cutoff {
-            return (0.0, Vec2::zeros());
+            return None;
         }
         let dsigma_ds = if raw < self.sigma_min || raw > self.sigma_max { 0.0 } else { sh.sigma_slope };
-        let e = exp_neg(-x);
-        let a = self.height(s);
+        Some(Local { s, inv_sigma, inv_s2, dsigma_ds, e: exp_neg(-x), a: self.height(s) })
+    }
+
+    /// Value and analytic gradient at `p`, whose foot is `f`.
+    pub fn value_grad_at(&self, p: Vec2, f: &Foot) -> (f64, Vec2) {
+        let Some(Local { s, inv_sigma, inv_s2, dsigma_ds, e, a }) = self.local(f) else {
+            return (0.0, Vec2::zeros());
+        };
         let value = a * e;
         // dV/ds = e (a' + a d^2 sigma' / sigma^3); dV/d(d^2) = -a e / (2 sigma^2).
         let da_ds = 2.0 * self.scale * (s - self.s_pt);
         let dv_ds = e * (da_ds + a * f.d2 * dsigma_ds * inv_s2 * inv_sigma);
         let dv_dd2 = -0.5 * value * inv_s2;
         // grad d^2 = 2 (p - foot); grad s = u inside the segment, 0 at a vertex.
-        let (grad_s, grad_d2) = sg.foot_gradients(p, f);
+        let (grad_s, grad_d2) = self.tube.segs[f.seg].foot_gradients(p, f);
         (value, grad_s * dv_ds + grad_d2 * dv_dd2)
     }
 
@@ -258,21 +279,11 @@ impl ModeField {
     /// distance, `a` quadratic and `sigma` linear in `s` (or clamped), chained through the foot's
     /// arc length (linear in `p` inside a segment, fixed at a vertex) and `D`.
     pub fn hessian_at(&self, p: Vec2, f: &Foot) -> Mat2 {
-        let sg = &self.tube.segs[f.seg];
-        let sh = &self.shapes[f.seg];
-        let s = sh.s0 + f.along;
-        let raw = sh.sigma0 + sh.sigma_slope * f.along;
-        let sigma = raw.clamp(self.sigma_min, self.sigma_max);
-        let inv_sigma = 1.0 / sigma;
-        let inv_s2 = inv_sigma * inv_sigma;
-        let dd = f.d2;
-        let x = 0.5 * dd * inv_s2;
-        if x > 0.5 * self.cutoff * self.cutoff {
+        let Some(Local { s, inv_sigma, inv_s2, dsigma_ds: ds, e, a }) = self.local(f) else {
             return Mat2::zeros();
-        }
-        let ds = if raw < self.sigma_min || raw > self.sigma_max { 0.0 } else { sh.sigma_slope };
-        let e = exp_neg(-x);
-        let a = self.height(s);
+        };
+        let sg = &self.tube.segs[f.seg];
+        let dd = f.d2;
         let (a1, a2) = (2.0 * self.scale * (s - self.s_pt), 2.0 * self.scale);
         let r = dd * ds * inv_s2 * inv_sigma; // D sigma' / sigma^3 = d(ln e)/ds
         let g = a1 + a * r;

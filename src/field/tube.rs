@@ -9,7 +9,7 @@
 //! the start or beyond the end is covered. Whenever `p` lies within the radius of its true
 //! nearest point, that point is the one found, in the grid and at a single point alike.
 
-use crate::geometry::{cross, Aabb, Mat2, Vec2};
+use crate::geometry::{cross, left_normal, Aabb, Mat2, Vec2};
 
 use super::grid::Grid;
 
@@ -80,7 +80,7 @@ impl Seg {
         if foot.at_vertex(self) {
             Mat2::identity() * 2.0
         } else {
-            let n = Vec2::new(-self.u.y, self.u.x);
+            let n = left_normal(self.u);
             n * n.transpose() * 2.0
         }
     }
