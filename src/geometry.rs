@@ -249,30 +249,115 @@ impl Polyline {
 /// A simple polygon (either orientation).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polygon {
-    pub points: Vec<Vec2>,
-    pub bbox: Aabb,
+    points: Vec<Vec2>,
+    bbox: Aabb,
+    /// The edges by horizontal slab, for polygons of many vertices (long lanelets): the
+    /// containment test's ray meets only edges whose height range holds the point's.
+    slabs: Option<Slabs>,
+}
+
+/// Polygon edges by horizontal slab of the bounding box: slab `b` lists every edge whose
+/// height range `[min y, max y]` meets it (edge `i` joins vertex `i - 1`, cyclically, to `i`).
+#[derive(Debug, Clone, PartialEq)]
+struct Slabs {
+    y0: f64,
+    /// Slabs per metre.
+    per_m: f64,
+    /// `edges[start[b]..start[b + 1]]` are slab b's edges, in edge order.
+    start: Vec<u32>,
+    edges: Vec<u32>,
+}
+
+/// Polygons with fewer vertices test every edge.
+const SLAB_MIN_VERTICES: usize = 32;
+
+impl Slabs {
+    fn new(points: &[Vec2], bbox: &Aabb) -> Option<Slabs> {
+        let n = points.len();
+        let height = bbox.max.y - bbox.min.y;
+        // (A NaN height, from a non-finite vertex, gets no slabs either.)
+        if n < SLAB_MIN_VERTICES || height.is_nan() || height <= 0.0 {
+            return None;
+        }
+        // About one slab per two vertices: an edge of a boundary running along the slabs
+        // lies in one or two of them.
+        let count = n / 2;
+        let per_m = count as f64 / height;
+        let slab = |y: f64| (((y - bbox.min.y) * per_m) as usize).min(count - 1);
+        let span = |i: usize| {
+            let (a, b) = (points[i], points[(i + n - 1) % n]);
+            slab(a.y.min(b.y))..=slab(a.y.max(b.y))
+        };
+        let mut start = vec![0u32; count + 1];
+        for i in 0..n {
+            for b in span(i) {
+                start[b + 1] += 1;
+            }
+        }
+        for b in 0..count {
+            start[b + 1] += start[b];
+        }
+        let mut fill = start.clone();
+        let mut edges = vec![0u32; start[count] as usize];
+        for i in 0..n {
+            for b in span(i) {
+                edges[fill[b] as usize] = i as u32;
+                fill[b] += 1;
+            }
+        }
+        Some(Slabs { y0: bbox.min.y, per_m, start, edges })
+    }
+
+    /// The edges that may cross the horizontal line at `y` (within the bounding box).
+    fn at(&self, y: f64) -> &[u32] {
+        let count = self.start.len() - 1;
+        let b = (((y - self.y0) * self.per_m) as usize).min(count - 1);
+        &self.edges[self.start[b] as usize..self.start[b + 1] as usize]
+    }
 }
 
 impl Polygon {
     pub fn new(points: Vec<Vec2>) -> Self {
         let bbox = Aabb::of(points.iter().copied());
-        Self { points, bbox }
+        let slabs = Slabs::new(&points, &bbox);
+        Self { points, bbox, slabs }
     }
 
-    /// Even-odd point containment (boundary points may go either way).
+    /// The vertices.
+    pub fn points(&self) -> &[Vec2] {
+        &self.points
+    }
+
+    pub fn bbox(&self) -> &Aabb {
+        &self.bbox
+    }
+
+    /// Even-odd point containment (boundary points may go either way). Only edges whose height
+    /// range holds `p.y` can cross the ray, so the slabs give the same answer as every edge.
     pub fn contains(&self, p: Vec2) -> bool {
         if !self.bbox.contains(p) {
             return false;
         }
-        let mut inside = false;
         let n = self.points.len();
-        let mut j = n - 1;
-        for i in 0..n {
+        let crosses = |i: usize, j: usize| {
             let (a, b) = (self.points[i], self.points[j]);
-            if (a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x {
-                inside = !inside;
+            (a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x
+        };
+        let mut inside = false;
+        match &self.slabs {
+            Some(slabs) => {
+                for &i in slabs.at(p.y) {
+                    let i = i as usize;
+                    inside ^= crosses(i, (i + n - 1) % n);
+                }
             }
-            j = i;
+            None => {
+                let mut j = n - 1;
+                for i in 0..n {
+                    inside ^= crosses(i, j);
+                    j = i;
+                }
+            }
         }
         inside
     }
@@ -349,6 +434,41 @@ mod tests {
         assert!(sq.contains(v2(0.0, 0.0)));
         assert!(!sq.contains(v2(3.0, 0.0)));
         assert_relative_eq!(sq.area(), 8.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn slabs_give_the_containment_of_every_edge() {
+        // A curved lanelet of 2 x 120 vertices (slabs), its ends, and the even-odd test over
+        // every edge: the same answer at every probe, including probes at vertex heights.
+        let centre: Vec<Vec2> = (0..120).map(|k| v2(k as f64, 8.0 * (k as f64 * 0.05).sin())).collect();
+        let side = |off: f64| centre.iter().map(move |c| c + v2(0.0, off));
+        let points: Vec<Vec2> = side(1.8).chain(side(-1.8).rev()).collect();
+        let poly = Polygon::new(points.clone());
+        assert!(poly.slabs.is_some());
+        let every_edge = |p: Vec2| {
+            let mut inside = false;
+            let mut j = points.len() - 1;
+            for i in 0..points.len() {
+                let (a, b) = (points[i], points[j]);
+                if (a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x {
+                    inside = !inside;
+                }
+                j = i;
+            }
+            inside
+        };
+        let mut probes: Vec<Vec2> = points.iter().map(|q| v2(q.x + 0.3, q.y)).collect();
+        for i in 0..130 {
+            for j in 0..120 {
+                probes.push(v2(-2.0 + i as f64, -12.0 + 0.2 * j as f64));
+            }
+        }
+        let mut inside = 0;
+        for q in probes {
+            assert_eq!(poly.contains(q), every_edge(q), "at {q:?}");
+            inside += usize::from(poly.contains(q));
+        }
+        assert!(inside > 2000, "{inside} probes inside");
     }
 
     #[test]

@@ -64,7 +64,7 @@ pub fn goal_exit(reference: &Polyline, goal: &GoalState) -> Option<f64> {
                 let t = reference.tangent_at(s);
                 vec![center + t * *radius, *center]
             }
-            GoalShape::Polygon(p) => p.points.clone(),
+            GoalShape::Polygon(p) => p.points().to_vec(),
         }
     };
     goal.shapes
@@ -96,14 +96,14 @@ fn overlaps(poly: &Polygon, shape: &GoalShape) -> bool {
             })
             .chain(std::iter::once(*center))
             .collect(),
-        GoalShape::Polygon(p) => p.points.clone(),
+        GoalShape::Polygon(p) => p.points().to_vec(),
     };
-    if outline.iter().any(|p| poly.contains(*p)) || poly.points.iter().any(|p| shape.contains(*p)) {
+    if outline.iter().any(|p| poly.contains(*p)) || poly.points().iter().any(|p| shape.contains(*p)) {
         return true;
     }
     let edges =
         |pts: &[Vec2]| -> Vec<(Vec2, Vec2)> { (0..pts.len()).map(|k| (pts[k], pts[(k + 1) % pts.len()])).collect() };
-    let (a, b) = (edges(&poly.points), edges(&outline));
+    let (a, b) = (edges(poly.points()), edges(&outline));
     a.iter().any(|e| b.iter().any(|f| segments_cross(e.0, e.1, f.0, f.1)))
 }
 

@@ -190,7 +190,7 @@ impl RpfField {
 /// [`Polygon::contains`]: inside when c0 <= x < c1 for a pair of crossings).
 fn fill(poly: &Polygon, grid: &Grid, mask: &mut [bool], value: bool) {
     let mut xs = Vec::new();
-    for j in grid.rows_between(poly.bbox.min.y, poly.bbox.max.y) {
+    for j in grid.rows_between(poly.bbox().min.y, poly.bbox().max.y) {
         let y = grid.y0 + (j as f64 + 0.5) * grid.resolution;
         poly.crossings(y, &mut xs);
         xs.sort_by(f64::total_cmp);

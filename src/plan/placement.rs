@@ -53,7 +53,7 @@ pub fn placement(reference: &Polyline, goal: &GoalState) -> Option<Placement> {
         GoalShape::Circle { radius, .. } => (pr.d - radius, pr.d + radius),
         GoalShape::Polygon(p) => {
             let n = left_normal(reference.tangent_at(pr.s));
-            let ds = p.points.iter().map(|q| n.dot(&(q - reference.point_at(pr.s))));
+            let ds = p.points().iter().map(|q| n.dot(&(q - reference.point_at(pr.s))));
             ds.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| (a.min(d), b.max(d)))
         }
     };

@@ -133,7 +133,7 @@ pub fn draw_map(chart: &mut MapChart<'_, '_>, map: &Map, view: &Aabb) -> anyhow:
             .map_err(pe)?;
     }
     for cw in &map.crosswalks {
-        let mut pts = cw.points.clone();
+        let mut pts = cw.points().to_vec();
         pts.push(pts[0]);
         for run in clip_runs(&pts, view) {
             chart.draw_series(std::iter::once(PathElement::new(run, WHITE.mix(0.8).stroke_width(1)))).map_err(pe)?;
@@ -224,7 +224,7 @@ pub fn draw_goal(chart: &mut MapChart<'_, '_>, ego: &Ego) -> anyhow::Result<()> 
                     center + Vec2::new(a.cos(), a.sin()) * *radius
                 })
                 .collect(),
-            GoalShape::Polygon(p) => p.points.clone(),
+            GoalShape::Polygon(p) => p.points().to_vec(),
         };
         chart.draw_series(std::iter::once(PathElement::new(closed(&pts), gold.stroke_width(2)))).map_err(pe)?;
     }

@@ -65,8 +65,8 @@ pub fn fit_extent(scenario: &Scenario, trace: &Trace, samples: &[usize]) -> Aabb
     let b = b.expanded(5.0);
     let mut road = Aabb::empty();
     for p in scenario.map.drivable_polygons() {
-        road.include(p.bbox.min);
-        road.include(p.bbox.max);
+        road.include(p.bbox().min);
+        road.include(p.bbox().max);
     }
     let lim = if road.is_empty() { reach } else { road.expanded(5.0) };
     let mut out = Aabb::empty();

@@ -111,8 +111,8 @@ fn map_update(scenario: &Scenario) -> Value {
         .iter()
         .map(|l| line(l.centerline.points(), 0.0, 0.15, [0.7, 0.7, 0.75, 1.0], false))
         .collect();
-    lines.extend(scenario.map.drivable_polygons().map(|p| line(&p.points, 0.0, 0.1, [0.3, 0.8, 1.0, 0.6], true)));
-    lines.extend(scenario.map.crosswalks.iter().map(|c| line(&c.points, 0.01, 0.2, [1.0, 1.0, 1.0, 0.8], true)));
+    lines.extend(scenario.map.drivable_polygons().map(|p| line(p.points(), 0.0, 0.1, [0.3, 0.8, 1.0, 0.6], true)));
+    lines.extend(scenario.map.crosswalks.iter().map(|c| line(c.points(), 0.01, 0.2, [1.0, 1.0, 1.0, 0.8], true)));
     json!({"deletions": [], "entities": [entity(0.0, "map", vec![], lines, vec![])]})
 }
 

@@ -23,9 +23,9 @@ impl GoalShape {
             GoalShape::Circle { center, radius } => ((p - center).norm() - radius).max(0.0),
             GoalShape::Polygon(poly) if poly.contains(p) => 0.0,
             GoalShape::Polygon(poly) => {
-                let n = poly.points.len();
+                let n = poly.points().len();
                 (0..n)
-                    .map(|i| segment_distance(p, poly.points[i], poly.points[(i + 1) % n]))
+                    .map(|i| segment_distance(p, poly.points()[i], poly.points()[(i + 1) % n]))
                     .fold(f64::INFINITY, f64::min)
             }
         }
@@ -36,7 +36,7 @@ impl GoalShape {
         match self {
             GoalShape::Circle { center, .. } => *center,
             GoalShape::Polygon(poly) => {
-                poly.points.iter().fold(Vec2::zeros(), |a, p| a + p) / poly.points.len().max(1) as f64
+                poly.points().iter().fold(Vec2::zeros(), |a, p| a + p) / poly.points().len().max(1) as f64
             }
         }
     }
