@@ -72,24 +72,34 @@ impl Problem<'_> {
 
     /// The route follower at the desired speed and at slower speeds ([`SLOWER`]), and, if following
     /// at the desired speed breaks the risk budget or touches an agent, the stop short of the
-    /// first step that does and the followers shifted sideways ([`LATERAL_OFFSETS`]).
-    pub fn initial_guesses(&self) -> Vec<Trajectory> {
+    /// first step that does and the followers shifted sideways ([`LATERAL_OFFSETS`]), in that
+    /// order (the stop first). The follower at the desired speed is always there; each other
+    /// guess only if it costs no more than `bound` and the guesses before it (the others
+    /// cannot be the cheapest, and their rollouts stop early: [`Problem::evaluate_within`]).
+    pub fn initial_guesses(&self, bound: f64) -> Vec<Trajectory> {
         let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
         let first_over =
             go.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget || d.intrusion > 0.0);
+        let mut cheapest = bound.min(go.cost.total);
+        let mut consider = |us: Vec<Input>, out: &mut Vec<Trajectory>| {
+            if let Some(t) = self.evaluate_within(us, cheapest) {
+                cheapest = cheapest.min(t.cost.total);
+                out.push(t);
+            }
+        };
         let mut out = vec![];
         if let Some(k) = first_over {
             let dist: f64 =
                 go.xs.windows(2).take(k).map(|w| (w[1].fixed_rows::<2>(0) - w[0].fixed_rows::<2>(0)).norm()).sum();
-            out.push(self.evaluate(self.follow_route(SpeedTarget::StopWithin((dist - 1.0).max(0.0)))));
+            consider(self.follow_route(SpeedTarget::StopWithin((dist - 1.0).max(0.0))), &mut out);
         }
         out.push(go);
         for f in SLOWER {
-            out.push(self.evaluate(self.follow_route(SpeedTarget::Fraction(f))));
+            consider(self.follow_route(SpeedTarget::Fraction(f)), &mut out);
         }
         if first_over.is_some() {
             for d in LATERAL_OFFSETS {
-                out.push(self.evaluate(self.follow_offset_route(SpeedTarget::Desired, d)));
+                consider(self.follow_offset_route(SpeedTarget::Desired, d), &mut out);
             }
         }
         out

@@ -165,7 +165,8 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
     match warm_traj {
         Some(t) if problem.is_clean(&t) => t,
         other => {
-            let mut candidates = problem.initial_guesses();
+            let bound = other.as_ref().map_or(f64::INFINITY, |t| t.cost.total);
+            let mut candidates = problem.initial_guesses(bound);
             candidates.extend(other);
             let mut it = candidates.into_iter();
             let first = it.next().unwrap_or_else(|| problem.evaluate(vec![Input::zeros(); problem.n()]));
@@ -292,10 +293,10 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
                 // corrected step has left the QP's direction.
                 while !is_warm && !corrected && last_ratio > p.trust_expand && alpha < MAX_EXTENSION {
                     alpha *= 2.0;
-                    let c = problem.evaluate(layout.inputs(&at(alpha)));
-                    if c.cost.total >= taken.cost.total {
-                        break;
-                    }
+                    let c = match problem.evaluate_within(layout.inputs(&at(alpha)), taken.cost.total) {
+                        Some(c) if c.cost.total < taken.cost.total => c,
+                        _ => break,
+                    };
                     last_ratio =
                         (taken.cost.total - c.cost.total) / (predicted(alpha) - predicted(alpha / 2.0)).max(1e-12);
                     taken = c;

@@ -56,12 +56,20 @@ impl Term {
         }
     }
 
-    /// The term's value on states `xs`, inputs `us` and the states' data `steps`.
+    /// The term's value on states `xs`, inputs `us` and the states' data `steps`: the input
+    /// terms' [`Term::of_inputs`], or the sum of the state terms' [`Term::at_state`] over the
+    /// states.
     pub fn value(self, p: &Problem, xs: &[State], us: &[Input], steps: &[StepData]) -> f64 {
-        let w = p.params;
-        let n = p.n();
         match self {
-            Term::Risk => (1..=n).map(|k| w.w_risk * steps[k].risk.total.value).sum(),
+            Term::Effort | Term::Smoothness => self.of_inputs(p, us),
+            _ => xs.iter().zip(steps).enumerate().map(|(k, (x, d))| self.at_state(p, k, x, d)).sum(),
+        }
+    }
+
+    /// The value of an input term (effort, smoothness) on inputs `us`; zero for the others.
+    pub fn of_inputs(self, p: &Problem, us: &[Input]) -> f64 {
+        let w = p.params;
+        match self {
             Term::Effort => us.iter().map(|u| w.w_accel * u[0] * u[0] + w.w_steer_rate * u[1] * u[1]).sum(),
             Term::Smoothness => {
                 let mut prev = p.u_prev;
@@ -72,27 +80,32 @@ impl Term {
                 }
                 sum
             }
-            Term::Tracking => (1..=n)
-                .map(|k| {
-                    let x = &xs[k];
-                    let track =
-                        if k < n { tracking(p, k, x, &steps[k]).iter().map(|r| r.0 * r.1 * r.1).sum() } else { 0.0 };
-                    track + w.w_steer * x[STEER] * x[STEER]
-                })
-                .sum(),
-            Term::Terminal => {
-                let track: f64 = tracking(p, n, &xs[n], &steps[n]).iter().map(|r| r.0 * r.1 * r.1).sum();
+            _ => 0.0,
+        }
+    }
+
+    /// A state term's part at state `k` (of 0 ..= N) with data `d`; zero for the input terms
+    /// and at the states the term does not count. Every part is non-negative (the weights
+    /// are, as the config check ensures), which [`Problem::evaluate_within`] relies on.
+    pub fn at_state(self, p: &Problem, k: usize, x: &State, d: &StepData) -> f64 {
+        let w = p.params;
+        let n = p.n();
+        match self {
+            Term::Risk if k >= 1 => w.w_risk * d.risk.total.value,
+            Term::Tracking if k >= 1 => {
+                let track = if k < n { tracking(p, k, x, d).iter().map(|r| r.0 * r.1 * r.1).sum() } else { 0.0 };
+                track + w.w_steer * x[STEER] * x[STEER]
+            }
+            Term::Terminal if k == n => {
+                let track: f64 = tracking(p, n, x, d).iter().map(|r| r.0 * r.1 * r.1).sum();
                 w.terminal_factor * track
             }
             Term::Soft(kind) => {
                 let (l, q) = penalty(p, kind);
-                (0..=n)
-                    .map(|k| {
-                        let v = violation(&rows(p, kind, &xs[k], &steps[k]), kind);
-                        l * v + q * v * v
-                    })
-                    .sum()
+                let v = violation(&rows(p, kind, x, d), kind);
+                l * v + q * v * v
             }
+            _ => 0.0,
         }
     }
 
@@ -197,12 +210,13 @@ impl Term {
             Term::Soft(kind) => {
                 let (l, q) = penalty(p, kind);
                 if l == 0.0 && q == 0.0 {
-                    // A constraint without penalty is off: its slack is pinned to zero (a free
-                    // slack would leave the QP without a unique solution).
+                    // A constraint without penalty is off. Its slack enters no row; `s^2` makes
+                    // zero its unique optimum (a free slack would leave the QP without a unique
+                    // solution), and [`slacks`] puts it there, so the model is zero at the
+                    // linearisation point and at the solution. Two rows pinning it to zero
+                    // instead gave the interior-point method a constraint set without interior.
                     for k in 0..=n {
-                        let s = layout.slack(k, kind);
-                        qp.row(&[(s, 1.0)], 0.0);
-                        qp.row(&[(s, -1.0)], 0.0);
+                        qp.add_model([layout.slack(k, kind)], [0.0], [0.0], [[2.0]]);
                     }
                     return;
                 }
@@ -337,9 +351,22 @@ pub fn rows(p: &Problem, kind: SlackKind, x: &State, d: &StepData) -> [Row; 2] {
     }
 }
 
-/// The slack values of states (the violations), per step and kind.
+/// The slack values of states (the violations; zero for a constraint without penalty, which is
+/// off), per step and kind.
 pub fn slacks(p: &Problem, xs: &[State], steps: &[StepData]) -> Vec<[f64; 5]> {
-    xs.iter().zip(steps).map(|(x, d)| SlackKind::ALL.map(|kind| violation(&rows(p, kind, x, d), kind))).collect()
+    let off = SlackKind::ALL.map(|kind| penalty(p, kind) == (0.0, 0.0));
+    xs.iter()
+        .zip(steps)
+        .map(|(x, d)| {
+            let mut s = [0.0; 5];
+            for (i, kind) in SlackKind::ALL.into_iter().enumerate() {
+                if !off[i] {
+                    s[i] = violation(&rows(p, kind, x, d), kind);
+                }
+            }
+            s
+        })
+        .collect()
 }
 
 /// The cost of a trajectory, term by term.

@@ -24,13 +24,42 @@ impl Problem<'_> {
 
     /// The trajectory of `us` from the initial state (inputs clamped to their hard bounds).
     pub fn evaluate(&self, us: Vec<Input>) -> Trajectory {
-        let v = self.vehicle;
-        let us: Vec<Input> = us
-            .into_iter()
-            .map(|u| Input::new(u[0].clamp(v.min_accel, v.max_accel), u[1].clamp(-v.max_steer_rate, v.max_steer_rate)))
-            .collect();
+        let us = self.clamped(us);
         let xs = self.model.rollout(&self.x0, &us, self.params.dt);
         self.trajectory_of(xs, us)
+    }
+
+    /// As [`Problem::evaluate`], but gives up (`None`) as soon as the cost is sure to exceed
+    /// `bound`: every state term is a sum of non-negative parts, one per state (see
+    /// [`Term::at_state`]), so the input terms plus the parts of the states rolled out so far
+    /// bound the cost from below. A trajectory that is returned has the cost `evaluate` gives;
+    /// one that is not costs more than `bound` (by more than a relative 1e-9, which covers the
+    /// different order of summation). Choosing the cheapest of several candidates, each
+    /// evaluated against the cheapest so far, skips most of the losers' field queries.
+    pub fn evaluate_within(&self, us: Vec<Input>, bound: f64) -> Option<Trajectory> {
+        let us = self.clamped(us);
+        let xs = self.model.rollout(&self.x0, &us, self.params.dt);
+        let limit = bound + 1e-9 * bound.abs().max(1.0);
+        let mut lower: f64 = Term::ALL.iter().map(|t| t.of_inputs(self, &us)).sum();
+        let mut steps = Vec::with_capacity(xs.len());
+        for (k, x) in xs.iter().enumerate() {
+            let d = self.step_data(k, x);
+            lower += Term::ALL.iter().map(|t| t.at_state(self, k, x, &d)).sum::<f64>();
+            if lower > limit {
+                return None;
+            }
+            steps.push(d);
+        }
+        let cost = self.cost(&xs, &us, &steps);
+        Some(Trajectory { xs, us, steps, cost })
+    }
+
+    /// Inputs clamped to their hard bounds.
+    fn clamped(&self, us: Vec<Input>) -> Vec<Input> {
+        let v = self.vehicle;
+        us.into_iter()
+            .map(|u| Input::new(u[0].clamp(v.min_accel, v.max_accel), u[1].clamp(-v.max_steer_rate, v.max_steer_rate)))
+            .collect()
     }
 
     /// The cost of states, inputs and their data, term by term (a loop over [`Term::ALL`]).

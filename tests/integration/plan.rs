@@ -96,6 +96,52 @@ fn shifted_route_followers_drive_beside_the_route() {
     }
 }
 
+/// A bounded rollout has exactly the cost of the full one when it finishes, and stops when its
+/// cost exceeds the bound; the initial guesses it leaves out all cost more than the cheapest
+/// guess kept.
+#[test]
+fn bounded_rollouts_leave_out_only_costlier_guesses() {
+    let (mut stopped, mut sideways_seen) = (0, false);
+    for name in ["cut_in", "multi_lane", "intersection_left_turn", "pedestrian_crosswalk"] {
+        let s = Planning::new(name, Config::default());
+        let snap = s.snapshot();
+        let p = s.planner.problem(&snap);
+        let go = p.evaluate(p.follow_route(SpeedTarget::Desired));
+        // The sideways guesses join only where following the route meets an agent.
+        let meets = go.steps.iter().any(|d| d.risk.agents.value > p.params.risk_budget || d.intrusion > 0.0);
+        sideways_seen |= meets;
+        let sideways: &[f64] = if meets { &planner::plan::guess::LATERAL_OFFSETS } else { &[] };
+        let mut all: Vec<Vec<Input>> = planner::plan::guess::SLOWER
+            .iter()
+            .map(|&f| p.follow_route(SpeedTarget::Fraction(f)))
+            .chain(sideways.iter().map(|&d| p.follow_offset_route(SpeedTarget::Desired, d)))
+            .collect();
+        all.push(go.us.clone());
+        for us in &all {
+            let full = p.evaluate(us.clone());
+            let c = full.cost.total;
+            let within = p.evaluate_within(us.clone(), c).expect("a bound at the cost itself is met");
+            assert_eq!(within.cost, full.cost, "{name}");
+            assert_eq!(within.xs, full.xs, "{name}");
+            assert!(p.evaluate_within(us.clone(), 0.999 * c - 1e-6).is_none(), "{name}: cost {c} above the bound");
+        }
+        let kept = p.initial_guesses(f64::INFINITY);
+        let cheapest = kept.iter().map(|t| t.cost.total).fold(f64::INFINITY, f64::min);
+        for us in &all {
+            let t = p.evaluate(us.clone());
+            match kept.iter().find(|k| k.us == t.us) {
+                Some(k) => assert_eq!(k.cost, t.cost, "{name}"),
+                None => {
+                    assert!(t.cost.total > cheapest, "{name}: a guess left out costs {} <= {cheapest}", t.cost.total);
+                    stopped += 1;
+                }
+            }
+        }
+    }
+    assert!(stopped > 0, "no guess was left out");
+    assert!(sideways_seen, "no scenario meets an agent on the route");
+}
+
 #[test]
 fn the_plan_leaves_the_crosswalk_to_the_pedestrian() {
     let mut s = Planning::new("pedestrian_crosswalk", Config::default());
