@@ -283,7 +283,7 @@ impl Slabs {
         // lies in one or two of them.
         let count = n / 2;
         let per_m = count as f64 / height;
-        let slab = |y: f64| (((y - bbox.min.y) * per_m) as usize).min(count - 1);
+        let slab = |y: f64| slab_of(y, bbox.min.y, per_m, count);
         let span = |i: usize| {
             let (a, b) = (points[i], points[(i + n - 1) % n]);
             slab(a.y.min(b.y))..=slab(a.y.max(b.y))
@@ -310,10 +310,15 @@ impl Slabs {
 
     /// The edges that may cross the horizontal line at `y` (within the bounding box).
     fn at(&self, y: f64) -> &[u32] {
-        let count = self.start.len() - 1;
-        let b = (((y - self.y0) * self.per_m) as usize).min(count - 1);
+        let b = slab_of(y, self.y0, self.per_m, self.start.len() - 1);
         &self.edges[self.start[b] as usize..self.start[b + 1] as usize]
     }
+}
+
+/// The slab of height `y`, of `count` slabs of `1 / per_m` metres from `y0` (clamped to the
+/// last; monotone in `y`, which is what lets an edge list every slab its height range meets).
+fn slab_of(y: f64, y0: f64, per_m: f64, count: usize) -> usize {
+    (((y - y0) * per_m) as usize).min(count - 1)
 }
 
 impl Polygon {
@@ -445,18 +450,7 @@ mod tests {
         let points: Vec<Vec2> = side(1.8).chain(side(-1.8).rev()).collect();
         let poly = Polygon::new(points.clone());
         assert!(poly.slabs.is_some());
-        let every_edge = |p: Vec2| {
-            let mut inside = false;
-            let mut j = points.len() - 1;
-            for i in 0..points.len() {
-                let (a, b) = (points[i], points[j]);
-                if (a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x {
-                    inside = !inside;
-                }
-                j = i;
-            }
-            inside
-        };
+        let every_edge = Polygon { slabs: None, ..poly.clone() };
         let mut probes: Vec<Vec2> = points.iter().map(|q| v2(q.x + 0.3, q.y)).collect();
         for i in 0..130 {
             for j in 0..120 {
@@ -465,7 +459,7 @@ mod tests {
         }
         let mut inside = 0;
         for q in probes {
-            assert_eq!(poly.contains(q), every_edge(q), "at {q:?}");
+            assert_eq!(poly.contains(q), every_edge.contains(q), "at {q:?}");
             inside += usize::from(poly.contains(q));
         }
         assert!(inside > 2000, "{inside} probes inside");

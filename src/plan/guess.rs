@@ -70,6 +70,11 @@ impl Problem<'_> {
         us
     }
 
+    /// The first state of `t` that breaks the risk budget or touches an agent.
+    pub fn first_conflict(&self, t: &Trajectory) -> Option<usize> {
+        t.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget || d.intrusion > 0.0)
+    }
+
     /// The route follower at the desired speed and at slower speeds ([`SLOWER`]), and, if following
     /// at the desired speed breaks the risk budget or touches an agent, the stop short of the
     /// first step that does and the followers shifted sideways ([`LATERAL_OFFSETS`]), in that
@@ -78,8 +83,7 @@ impl Problem<'_> {
     /// cannot be the cheapest, and their rollouts stop early: [`Problem::evaluate_within`]).
     pub fn initial_guesses(&self, bound: f64) -> Vec<Trajectory> {
         let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
-        let first_over =
-            go.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget || d.intrusion > 0.0);
+        let first_over = self.first_conflict(&go);
         let mut cheapest = bound.min(go.cost.total);
         let mut consider = |us: Vec<Input>, out: &mut Vec<Trajectory>| {
             if let Some(t) = self.evaluate_within(us, cheapest) {

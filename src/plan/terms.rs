@@ -209,7 +209,7 @@ impl Term {
             }
             Term::Soft(kind) => {
                 let (l, q) = penalty(p, kind);
-                if l == 0.0 && q == 0.0 {
+                if is_off(p, kind) {
                     // A constraint without penalty is off. Its slack enters no row; `s^2` makes
                     // zero its unique optimum (a free slack would leave the QP without a unique
                     // solution), and [`slacks`] puts it there, so the model is zero at the
@@ -354,19 +354,13 @@ pub fn rows(p: &Problem, kind: SlackKind, x: &State, d: &StepData) -> [Row; 2] {
 /// The slack values of states (the violations; zero for a constraint without penalty, which is
 /// off), per step and kind.
 pub fn slacks(p: &Problem, xs: &[State], steps: &[StepData]) -> Vec<[f64; 5]> {
-    let off = SlackKind::ALL.map(|kind| penalty(p, kind) == (0.0, 0.0));
-    xs.iter()
-        .zip(steps)
-        .map(|(x, d)| {
-            let mut s = [0.0; 5];
-            for (i, kind) in SlackKind::ALL.into_iter().enumerate() {
-                if !off[i] {
-                    s[i] = violation(&rows(p, kind, x, d), kind);
-                }
-            }
-            s
-        })
-        .collect()
+    let slack = |kind, x, d| if is_off(p, kind) { 0.0 } else { violation(&rows(p, kind, x, d), kind) };
+    xs.iter().zip(steps).map(|(x, d)| SlackKind::ALL.map(|kind| slack(kind, x, d))).collect()
+}
+
+/// Whether a soft constraint is off: no penalty on its violation.
+fn is_off(p: &Problem, kind: SlackKind) -> bool {
+    penalty(p, kind) == (0.0, 0.0)
 }
 
 /// The cost of a trajectory, term by term.

@@ -23,9 +23,9 @@ impl GoalShape {
             GoalShape::Circle { center, radius } => ((p - center).norm() - radius).max(0.0),
             GoalShape::Polygon(poly) if poly.contains(p) => 0.0,
             GoalShape::Polygon(poly) => {
-                let n = poly.points().len();
-                (0..n)
-                    .map(|i| segment_distance(p, poly.points()[i], poly.points()[(i + 1) % n]))
+                let pts = poly.points();
+                (0..pts.len())
+                    .map(|i| segment_distance(p, pts[i], pts[(i + 1) % pts.len()]))
                     .fold(f64::INFINITY, f64::min)
             }
         }
@@ -36,7 +36,8 @@ impl GoalShape {
         match self {
             GoalShape::Circle { center, .. } => *center,
             GoalShape::Polygon(poly) => {
-                poly.points().iter().fold(Vec2::zeros(), |a, p| a + p) / poly.points().len().max(1) as f64
+                let pts = poly.points();
+                pts.iter().fold(Vec2::zeros(), |a, p| a + p) / pts.len().max(1) as f64
             }
         }
     }

@@ -108,7 +108,7 @@ fn bounded_rollouts_leave_out_only_costlier_guesses() {
         let p = s.planner.problem(&snap);
         let go = p.evaluate(p.follow_route(SpeedTarget::Desired));
         // The sideways guesses join only where following the route meets an agent.
-        let meets = go.steps.iter().any(|d| d.risk.agents.value > p.params.risk_budget || d.intrusion > 0.0);
+        let meets = p.first_conflict(&go).is_some();
         sideways_seen |= meets;
         let sideways: &[f64] = if meets { &planner::plan::guess::LATERAL_OFFSETS } else { &[] };
         let mut all: Vec<Vec<Input>> = planner::plan::guess::SLOWER
@@ -117,8 +117,8 @@ fn bounded_rollouts_leave_out_only_costlier_guesses() {
             .chain(sideways.iter().map(|&d| p.follow_offset_route(SpeedTarget::Desired, d)))
             .collect();
         all.push(go.us.clone());
-        for us in &all {
-            let full = p.evaluate(us.clone());
+        let fulls: Vec<_> = all.iter().map(|us| p.evaluate(us.clone())).collect();
+        for (us, full) in all.iter().zip(&fulls) {
             let c = full.cost.total;
             let within = p.evaluate_within(us.clone(), c).expect("a bound at the cost itself is met");
             assert_eq!(within.cost, full.cost, "{name}");
@@ -127,8 +127,7 @@ fn bounded_rollouts_leave_out_only_costlier_guesses() {
         }
         let kept = p.initial_guesses(f64::INFINITY);
         let cheapest = kept.iter().map(|t| t.cost.total).fold(f64::INFINITY, f64::min);
-        for us in &all {
-            let t = p.evaluate(us.clone());
+        for t in &fulls {
             match kept.iter().find(|k| k.us == t.us) {
                 Some(k) => assert_eq!(k.cost, t.cost, "{name}"),
                 None => {
