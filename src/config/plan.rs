@@ -154,6 +154,14 @@ pub struct PlanParams {
     pub max_failures: usize,
     /// Interior-point iterations allowed per QP; a QP that needs more counts as failed [-]. Default 100.
     pub qp_max_iterations: u32,
+    /// Each QP of a cold plan is solved to this duality gap, absolute and relative (on the
+    /// equilibrated QP; feasibility is always solved to 1e-5) [-]. Default 1e-5.
+    pub qp_gap: f64,
+    /// The same for the QPs of warm-started cycles [-]. Default 1e-5. Measured: 1e-4 takes the
+    /// plan bench's warm cycle from 11 to 10 interior-point iterations (no gap up to 1e-3 fewer),
+    /// but in two corpus replays it reached 3 goals fewer than 1e-5 (99 / 157 against 102, with
+    /// 975 steps below -4 m/s^2 against 878), so the warm cycles keep the cold plans' gap.
+    pub qp_gap_warm: f64,
     /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
     pub fallback_decel: f64,
 }
@@ -208,6 +216,8 @@ impl Default for PlanParams {
             time_budget_ms: 0.0,
             max_failures: 3,
             qp_max_iterations: 100,
+            qp_gap: 1e-5,
+            qp_gap_warm: 1e-5,
             fallback_decel: 4.0,
         }
     }
@@ -284,6 +294,8 @@ impl PlanParams {
         c.within("time_budget_ms", self.time_budget_ms, 0.0, 1e6, "a budget [ms]")?;
         c.count("max_failures", self.max_failures, 1, 100)?;
         c.count("qp_max_iterations", self.qp_max_iterations as usize, 1, 10_000)?;
+        c.within("qp_gap", self.qp_gap, 1e-12, 1e-1, "a duality gap tolerance")?;
+        c.within("qp_gap_warm", self.qp_gap_warm, 1e-12, 1e-1, "a duality gap tolerance")?;
         c.within("fallback_decel", self.fallback_decel, 0.1, 30.0, "a deceleration [m/s^2]")
     }
 }

@@ -64,19 +64,17 @@ impl Pattern {
 
 /// Settings for SCP subproblems: data updates allowed (no presolve, structural zeros kept), and
 /// accuracy matched to a subproblem whose solution is only a step of an outer loop: duality gap
-/// and feasibility 1e-5 (on the equilibrated problem). A gap of 1e-4 saves one of the plan
-/// bench's 11 warm-cycle interior-point iterations (none up to 1e-3 saves more), but moved the
-/// corpus replay to 99 accepted files, 100 goals and 22 collision files (101 / 101 / 20 at 1e-5).
-/// Iterative refinement is off (it changed no closed-loop result and cost a quarter of the
-/// time). Clarabel's own equilibration is off: see [`Scaled`].
-fn settings(max_iter: u32) -> Result<DefaultSettings<f64>, QpError> {
+/// `gap` (the config's `qp_gap` and `qp_gap_warm`) and feasibility 1e-5, on the equilibrated
+/// problem. Iterative refinement is off (it changed no closed-loop result and cost a quarter of
+/// the time). Clarabel's own equilibration is off: see [`Scaled`].
+fn settings(max_iter: u32, gap: f64) -> Result<DefaultSettings<f64>, QpError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(max_iter)
-        .tol_gap_abs(1e-5)
-        .tol_gap_rel(1e-5)
+        .tol_gap_abs(gap)
+        .tol_gap_rel(gap)
         .tol_feas(1e-5)
         .iterative_refinement_enable(false)
         .equilibrate_enable(false)
@@ -84,18 +82,19 @@ fn settings(max_iter: u32) -> Result<DefaultSettings<f64>, QpError> {
         .map_err(|e| QpError::Setup(format!("settings: {e}")))
 }
 
-/// A persistent clarabel solver for QPs of one layout.
+/// Persistent clarabel solvers for QPs of one layout: one per duality gap asked for (a clarabel
+/// solver's settings are fixed when it is built), all of the current pattern.
 pub struct Clarabel {
     max_iter: u32,
     p_pattern: Option<Pattern>,
     a_pattern: Option<Pattern>,
-    solver: Option<DefaultSolver<f64>>,
+    solvers: Vec<(f64, DefaultSolver<f64>)>,
 }
 
 impl Clarabel {
     /// A solver allowing `max_iter` interior-point iterations per QP.
     pub fn new(max_iter: u32) -> Self {
-        Clarabel { max_iter, p_pattern: None, a_pattern: None, solver: None }
+        Clarabel { max_iter, p_pattern: None, a_pattern: None, solvers: Vec::new() }
     }
 
     fn matches(&self, qp: &Qp, m: usize) -> bool {
@@ -107,36 +106,40 @@ impl Clarabel {
 }
 
 impl QpBackend for Clarabel {
-    fn solve(&mut self, qp: &Qp) -> Result<QpSolution, QpError> {
+    fn solve(&mut self, qp: &Qp, gap: f64) -> Result<QpSolution, QpError> {
         let m = qp.b.len();
         if !self.matches(qp, m) {
             let pp = Pattern::new(qp.n, qp.n, &qp.p);
             let ap = Pattern::new(m, qp.n, &qp.a);
             self.p_pattern = Some(pp);
             self.a_pattern = Some(ap);
-            self.solver = None;
+            self.solvers.clear();
         }
         let (Some(pp), Some(ap)) = (&self.p_pattern, &self.a_pattern) else {
             return Err(QpError::Setup("no pattern".into()));
         };
         let mut data = Scaled::new(pp, ap, qp);
         data.equilibrate(pp, ap);
-        match self.solver.as_mut() {
-            Some(s) => s
-                .update_P(&data.p)
-                .and_then(|_| s.update_A(&data.a))
-                .and_then(|_| s.update_q(&data.q))
-                .and_then(|_| s.update_b(&data.b))
-                .map_err(|e| QpError::Update(e.to_string()))?,
+        let i = match self.solvers.iter().position(|(g, _)| *g == gap) {
+            Some(i) => {
+                let s = &mut self.solvers[i].1;
+                s.update_P(&data.p)
+                    .and_then(|_| s.update_A(&data.a))
+                    .and_then(|_| s.update_q(&data.q))
+                    .and_then(|_| s.update_b(&data.b))
+                    .map_err(|e| QpError::Update(e.to_string()))?;
+                i
+            }
             None => {
                 let (pm, am) = (pp.matrix(data.p.clone()), ap.matrix(data.a.clone()));
                 let cones = [SupportedConeT::ZeroConeT(qp.n_eq), SupportedConeT::NonnegativeConeT(m - qp.n_eq)];
-                let solver = DefaultSolver::new(&pm, &data.q, &am, &data.b, &cones, settings(self.max_iter)?)
+                let solver = DefaultSolver::new(&pm, &data.q, &am, &data.b, &cones, settings(self.max_iter, gap)?)
                     .map_err(|e| QpError::Setup(e.to_string()))?;
-                self.solver = Some(solver);
+                self.solvers.push((gap, solver));
+                self.solvers.len() - 1
             }
-        }
-        let Some(s) = self.solver.as_mut() else { return Err(QpError::Setup("no solver".into())) };
+        };
+        let s = &mut self.solvers[i].1;
         s.solve();
         match s.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
@@ -260,14 +263,29 @@ mod tests {
     #[test]
     fn solves_and_reuses_the_layout() {
         let mut s = Clarabel::new(100);
-        let z = s.solve(&small()).unwrap().z;
+        let z = s.solve(&small(), 1e-8).unwrap().z;
         assert!((z[0] - 1.5).abs() < 1e-4 && (z[1] - 0.5).abs() < 1e-4, "{z:?}");
         // Same layout, new data: the solver is updated, not rebuilt.
         let mut qp = small();
         qp.b = vec![2.0, 5.0];
-        let z = s.solve(&qp).unwrap().z;
+        let z = s.solve(&qp, 1e-8).unwrap().z;
         assert!((z[0] - 0.5).abs() < 1e-4 && (z[1] - 1.5).abs() < 1e-4, "{z:?}");
         assert!((qp.objective(&z) - (0.25 + 0.25 - 5.0)).abs() < 1e-4);
+    }
+
+    /// Each gap gets its own persistent solver; a looser gap takes no more iterations and stops
+    /// within its tolerance of the solution.
+    #[test]
+    fn each_gap_is_solved_to_its_own_tolerance() {
+        let mut s = Clarabel::new(100);
+        let tight = s.solve(&small(), 1e-10).unwrap();
+        let loose = s.solve(&small(), 1e-2).unwrap();
+        assert_eq!(s.solvers.len(), 2);
+        assert!(loose.iterations < tight.iterations, "{} vs {}", loose.iterations, tight.iterations);
+        assert!((tight.z[0] - 1.5).abs() < 1e-8 && (loose.z[0] - 1.5).abs() < 1e-1, "{:?} {:?}", tight.z, loose.z);
+        // Back to the first gap: its solver is updated, not rebuilt.
+        assert_eq!(s.solve(&small(), 1e-10).unwrap(), tight);
+        assert_eq!(s.solvers.len(), 2);
     }
 
     /// The QP of `small` with its cost times 1e5, its variables in other units (z1 = 1e-3 w1) and
@@ -284,7 +302,7 @@ mod tests {
         qp.b = vec![2.0, 0.5 * 1e4];
         let mut s = Clarabel::new(100);
         for _ in 0..2 {
-            let w = s.solve(&qp).unwrap().z;
+            let w = s.solve(&qp, 1e-8).unwrap().z;
             assert!((w[0] - 1.5).abs() < 1e-4 && (w[1] * 1e-3 - 0.5).abs() < 1e-4, "{w:?}");
         }
     }
@@ -299,7 +317,7 @@ mod tests {
         qp.a.push(1, 0, 1.0);
         qp.a.push(1, 1, 1.0);
         qp.b = vec![2.0, -1.0];
-        match Clarabel::new(100).solve(&qp) {
+        match Clarabel::new(100).solve(&qp, 1e-8) {
             Err(QpError::Status(s)) => assert!(s.contains("Infeasible"), "{s}"),
             other => panic!("{other:?}"),
         }

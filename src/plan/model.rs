@@ -35,6 +35,20 @@ pub fn pose(x: &State) -> Pose {
 }
 
 /// The kinematic bicycle of wheelbase `wheelbase` [m].
+/// Which entries of [`Bicycle::step_jac`]'s state Jacobian can be nonzero (row: next state,
+/// column: state). The derivative depends on neither x nor y, so their columns are those of the
+/// identity; speed and steering angle are integrators of their inputs. Every other entry is
+/// exactly zero for every state and input, so the QP leaves it out of its pattern.
+pub const STATE_JAC_PATTERN: [[bool; 5]; 5] = [
+    [true, false, true, true, true],
+    [false, true, true, true, true],
+    [false, false, true, true, true],
+    [false, false, false, true, false],
+    [false, false, false, false, true],
+];
+/// The same for the input Jacobian (columns: acceleration, steering rate).
+pub const INPUT_JAC_PATTERN: [[bool; 2]; 5] = [[true, true], [true, true], [true, true], [true, false], [false, true]];
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bicycle {
     pub wheelbase: f64,
@@ -145,6 +159,32 @@ mod tests {
                 assert_relative_eq!(bu[(r, j)], col[r], epsilon = 1e-7);
             }
         }
+    }
+
+    /// The entries outside the patterns are exactly zero, at states and inputs of every sign
+    /// (the QP drops them from its pattern), and those inside are not all zero.
+    #[test]
+    fn jacobians_are_zero_outside_their_patterns() {
+        let m = Bicycle { wheelbase: 2.9 };
+        let mut rng = crate::rng::Rng::new(7);
+        let mut seen = ([[false; 5]; 5], [[false; 2]; 5]);
+        for _ in 0..200 {
+            let mut r = |a: f64, b: f64| rng.uniform(a, b);
+            let x = State::new(r(-50.0, 50.0), r(-50.0, 50.0), r(-4.0, 4.0), r(-2.0, 30.0), r(-0.6, 0.6));
+            let u = Input::new(r(-8.0, 4.0), r(-0.5, 0.5));
+            let (_, ax, bu) = m.step_jac(&x, &u, r(0.02, 0.3));
+            for i in 0..5 {
+                for j in 0..5 {
+                    assert!(STATE_JAC_PATTERN[i][j] || ax[(i, j)] == 0.0, "state jacobian ({i}, {j}) = {}", ax[(i, j)]);
+                    seen.0[i][j] |= ax[(i, j)] != 0.0;
+                }
+                for j in 0..2 {
+                    assert!(INPUT_JAC_PATTERN[i][j] || bu[(i, j)] == 0.0, "input jacobian ({i}, {j}) = {}", bu[(i, j)]);
+                    seen.1[i][j] |= bu[(i, j)] != 0.0;
+                }
+            }
+        }
+        assert_eq!(seen, (STATE_JAC_PATTERN, INPUT_JAC_PATTERN), "every entry of the patterns occurs");
     }
 
     #[test]

@@ -139,5 +139,6 @@ pub struct QpSolution {
 /// Something that solves the SCP's QPs. Implementations may keep state (a factorisation
 /// pattern) between calls; the SCP emits QPs of one layout in one order.
 pub trait QpBackend: Send {
-    fn solve(&mut self, qp: &Qp) -> Result<QpSolution, QpError>;
+    /// Solves `qp` to the duality gap `gap` (absolute and relative).
+    fn solve(&mut self, qp: &Qp, gap: f64) -> Result<QpSolution, QpError>;
 }

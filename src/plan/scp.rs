@@ -15,7 +15,7 @@ use super::footprint::Curvature;
 use super::guess::SpeedTarget;
 use super::layout::Layout;
 use super::model::Input;
-use super::model::{vehicle_state, StateJac};
+use super::model::{vehicle_state, StateJac, INPUT_JAC_PATTERN, STATE_JAC_PATTERN};
 use super::problem::Problem;
 use super::qp::{Qp, QpBackend};
 use super::terms::{rows, slacks, CostBreakdown, Term};
@@ -125,15 +125,19 @@ pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, curvatur
         let (_, ak, bk): (_, StateJac, _) = problem.model.step_jac(&t.xs[k], &t.us[k], p.dt);
         let c = t.xs[k + 1] - ak * t.xs[k] - bk * t.us[k];
         for i in 0..5 {
+            // Only the Jacobians' structural nonzeros enter the pattern (a sparser KKT system).
             let mut e = [(0, 0.0); 8];
             e[0] = (layout.x(k + 1, i), 1.0);
-            for j in 0..5 {
-                e[1 + j] = (layout.x(k, j), -ak[(i, j)]);
+            let mut len = 1;
+            for j in (0..5).filter(|&j| STATE_JAC_PATTERN[i][j]) {
+                e[len] = (layout.x(k, j), -ak[(i, j)]);
+                len += 1;
             }
-            for j in 0..2 {
-                e[6 + j] = (layout.u(k, j), -bk[(i, j)]);
+            for j in (0..2).filter(|&j| INPUT_JAC_PATTERN[i][j]) {
+                e[len] = (layout.u(k, j), -bk[(i, j)]);
+                len += 1;
             }
-            qp.row(&e, c[i]);
+            qp.row(&e[..len], c[i]);
         }
     }
     // Inequalities: inputs within their limits and the trust region, then the terms' rows.
@@ -187,6 +191,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
     // A cold plan iterates to convergence, where a model of the field's curvature pays; a warm
     // cycle steps once from the previous optimum and takes the free Gauss-Newton model.
     let curvature = if is_warm { Curvature::GaussNewton } else { Curvature::Analytic };
+    let gap = if is_warm { p.qp_gap_warm } else { p.qp_gap };
     let mut best = start(problem, warm);
     let mut trust = TrustRegion::new(p);
     let mut widened = false;
@@ -212,7 +217,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
         let z_bar = build_qp(problem, &best, &trust, curvature, &mut qp);
         solves += 1;
         let clock = Instant::now();
-        let solved = backend.solve(&qp);
+        let solved = backend.solve(&qp, gap);
         qp_ms += clock.elapsed().as_secs_f64() * 1e3;
         let z = match solved {
             Ok(s) => {
@@ -263,7 +268,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
                 let shifted = Qp { b, ..qp.clone() };
                 solves += 1;
                 let clock = Instant::now();
-                let solved = backend.solve(&shifted);
+                let solved = backend.solve(&shifted, gap);
                 qp_ms += clock.elapsed().as_secs_f64() * 1e3;
                 match solved {
                     Ok(s) => {
