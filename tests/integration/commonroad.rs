@@ -274,6 +274,28 @@ fn an_obstacle_at_the_ego_pose_is_the_logged_ego() {
 }
 
 #[test]
+fn tracks_end_before_a_gap_no_obstacle_of_their_class_could_bridge() {
+    // DEU_Ffb-1_208 (PedSim): pedestrians recorded at 1.2 m/s are given at steps 0 and 1 and then
+    // at step 20, up to 190 m away; interpolated, they crossed the map at up to 155 m/s.
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/DEU_Ffb-1_208_P--4639.xml");
+    let (s, notes) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let note: Vec<_> = notes.iter().filter(|n| n.contains("gap in the time steps")).collect();
+    assert!(note.len() == 1 && note[0].contains("more"), "one note for all of them: {notes:?}");
+    let walkers: Vec<_> = s.agents.iter().filter(|a| a.class == AgentClass::Pedestrian).collect();
+    assert!(walkers.len() > 100, "{}", walkers.len());
+    for a in &walkers {
+        for w in a.track.states.windows(2) {
+            let v = (w[1].pos - w[0].pos).norm() / (w[1].t - w[0].t);
+            assert!(v <= 12.0, "pedestrian {} at {v:.1} m/s from {:.1} s", a.id, w[0].t);
+        }
+    }
+    let p = walkers.iter().find(|a| a.id == "249726").expect("the pedestrian the ego met");
+    assert!(p.track.state_at(0.1).is_some() && p.track.state_at(0.5).is_none(), "its track ends at step 1");
+    // The scenario still runs to the end of its goal's time window, 5 s.
+    assert!((s.duration - 5.0).abs() < 1e-9, "{}", s.duration);
+}
+
+#[test]
 fn a_dynamic_obstacle_without_trajectory_is_present_for_one_step() {
     let s = scenario::load(&shipped_one("USA_US101-3_1_T-1")).unwrap();
     let short: Vec<_> = s.agents.iter().filter(|a| a.track.states.len() == 2).collect();

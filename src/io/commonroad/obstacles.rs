@@ -93,6 +93,8 @@ fn class_of(name: &str, id: &str, notes: &mut Vec<String>) -> Option<AgentClass>
 /// Reads every obstacle; times are `(k - k_ref) dt`.
 pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Vec<String>) -> Res<Obstacles> {
     let mut out = Obstacles::default();
+    // Tracks cut before a gap they cannot bridge: (obstacle, from step, to step, speed).
+    let mut cut: Vec<(String, i64, i64, f64)> = Vec::new();
     for o in root.children().filter(|c| c.is_element()) {
         let tag = o.tag_name().name();
         let role = match tag {
@@ -165,6 +167,13 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
                 kept.push((k, s));
             }
             let Some(&(k_first, _)) = kept.first() else { return Err(x.err(o, "expected at least one state")) };
+            // The recording lasts as long as the file says, whatever the repair below keeps.
+            if role == Role::Dynamic {
+                last = kept.last().map(|k| k.0);
+            }
+            if let Some((ka, kb, v)) = cut_before_impossible_gap(&mut kept, dt, top_speed(class)) {
+                cut.push((id.clone(), ka, kb, v));
+            }
             if role == Role::Dynamic && kept.len() == 1 {
                 // Present at one step only: it moves on at its speed for that step.
                 let s = kept[0].1;
@@ -173,9 +182,6 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
                     k_first + 1,
                     RawState { t: s.t + dt, x: s.x + v * dt * yaw.cos(), y: s.y + v * dt * yaw.sin(), ..s },
                 ));
-            }
-            if role == Role::Dynamic {
-                last = kept.last().map(|k| k.0);
             }
             let mut states: Vec<RawState> = kept.into_iter().map(|(_, s)| s).collect();
             if role == Role::Static {
@@ -197,7 +203,39 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
             out.agents.push(RawAgent { id, class, length: Some(length), width: Some(width), track: states });
         }
     }
+    if let Some((id, ka, kb, v)) = cut.first() {
+        let more = if cut.len() > 1 { format!(" and {} more", cut.len() - 1) } else { String::new() };
+        notes.push(format!(
+            "obstacle {id}{more}: the states jump across a gap in the time steps faster than the obstacle's \
+             class moves (obstacle {id}: step {ka} to step {kb} at {v:.0} m/s), so each track ends before its gap"
+        ));
+    }
     Ok(out)
+}
+
+/// The speed no obstacle of `class` reaches [m/s]: a gap in a track's time steps is bridged (the
+/// track is interpolated across it) only below it.
+fn top_speed(class: AgentClass) -> f64 {
+    match class {
+        AgentClass::Pedestrian => 12.0,
+        AgentClass::Bicycle => 25.0,
+        _ => 100.0,
+    }
+}
+
+/// Ends `track` (increasing time steps) before its first gap (time steps more than one apart)
+/// that only a speed above `top` bridges, and returns that gap's steps and speed. Real files
+/// carry such gaps: in the PedSim scenarios pedestrians walking at 1.2 m/s are given at steps 0
+/// and 1 and then at step 20 up to 190 m away. CommonRoad itself indexes a trajectory's states
+/// in order and ignores their times, so there the later state is the next step's and the obstacle
+/// is gone after it; interpolating made it cross the map at up to 166 m/s.
+fn cut_before_impossible_gap(track: &mut Vec<(i64, RawState)>, dt: f64, top: f64) -> Option<(i64, i64, f64)> {
+    let speed =
+        |(ka, a): &(i64, RawState), (kb, b): &(i64, RawState)| (b.x - a.x).hypot(b.y - a.y) / ((kb - ka) as f64 * dt);
+    let i = track.windows(2).position(|w| w[1].0 - w[0].0 > 1 && speed(&w[0], &w[1]) > top)?;
+    let gap = (track[i].0, track[i + 1].0, speed(&track[i], &track[i + 1]));
+    track.truncate(i + 1);
+    Some(gap)
 }
 
 /// The shapes of a `<shape>` element (several, or nested in a `<shapeGroup>`).
@@ -349,4 +387,32 @@ fn occupancy_extent(x: &Xml, o: Node) -> Res<Option<(f64, f64)>> {
         }
     }
     Ok((l > 0.0).then_some((l, w.max(0.1))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(k: i64, x: f64) -> (i64, RawState) {
+        (k, RawState { t: k as f64 * 0.1, x, y: 0.0, ..Default::default() })
+    }
+
+    #[test]
+    fn a_gap_is_cut_only_where_no_obstacle_of_the_class_could_bridge_it() {
+        // Walking at 1.2 m/s across a 10-step gap: kept.
+        let mut walk = vec![at(0, 0.0), at(1, 0.12), at(11, 1.32), at(12, 1.44)];
+        assert_eq!(cut_before_impossible_gap(&mut walk, 0.1, top_speed(AgentClass::Pedestrian)), None);
+        assert_eq!(walk.len(), 4);
+        // 190 m in 19 steps is 100 m/s: the track ends at step 1.
+        let mut jump = vec![at(0, 0.0), at(1, 0.12), at(20, -189.0), at(21, -189.1)];
+        let (ka, kb, v) = cut_before_impossible_gap(&mut jump, 0.1, top_speed(AgentClass::Pedestrian)).unwrap();
+        assert_eq!((ka, kb, jump.len()), (1, 20, 2));
+        assert!((v - 189.12 / 1.9).abs() < 1e-9, "{v}");
+        // The same jump for a car (99.5 m/s) is below its limit: kept.
+        let mut car = vec![at(0, 0.0), at(1, 0.12), at(20, 189.12)];
+        assert_eq!(cut_before_impossible_gap(&mut car, 0.1, top_speed(AgentClass::Car)), None);
+        // Consecutive steps are the recording and are never cut, however fast.
+        let mut fast = vec![at(0, 0.0), at(1, 50.0)];
+        assert_eq!(cut_before_impossible_gap(&mut fast, 0.1, top_speed(AgentClass::Pedestrian)), None);
+    }
 }
