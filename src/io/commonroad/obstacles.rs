@@ -93,8 +93,9 @@ fn class_of(name: &str, id: &str, notes: &mut Vec<String>) -> Option<AgentClass>
 /// Reads every obstacle; times are `(k - k_ref) dt`.
 pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Vec<String>) -> Res<Obstacles> {
     let mut out = Obstacles::default();
-    // Tracks cut before a gap they cannot bridge: (obstacle, from step, to step, speed).
-    let mut cut: Vec<(String, i64, i64, f64)> = Vec::new();
+    // Tracks cut before a gap they cannot bridge: how many, and the first (obstacle, from step,
+    // to step, speed), which the note names.
+    let (mut cuts, mut first_cut) = (0, None);
     for o in root.children().filter(|c| c.is_element()) {
         let tag = o.tag_name().name();
         let role = match tag {
@@ -172,7 +173,8 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
                 last = kept.last().map(|k| k.0);
             }
             if let Some((ka, kb, v)) = cut_before_impossible_gap(&mut kept, dt, top_speed(class)) {
-                cut.push((id.clone(), ka, kb, v));
+                cuts += 1;
+                first_cut.get_or_insert_with(|| (id.clone(), ka, kb, v));
             }
             if role == Role::Dynamic && kept.len() == 1 {
                 // Present at one step only: it moves on at its speed for that step.
@@ -203,8 +205,8 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
             out.agents.push(RawAgent { id, class, length: Some(length), width: Some(width), track: states });
         }
     }
-    if let Some((id, ka, kb, v)) = cut.first() {
-        let more = if cut.len() > 1 { format!(" and {} more", cut.len() - 1) } else { String::new() };
+    if let Some((id, ka, kb, v)) = first_cut {
+        let more = if cuts > 1 { format!(" and {} more", cuts - 1) } else { String::new() };
         notes.push(format!(
             "obstacle {id}{more}: the states jump across a gap in the time steps faster than the obstacle's \
              class moves (obstacle {id}: step {ka} to step {kb} at {v:.0} m/s), so each track ends before its gap"
