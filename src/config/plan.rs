@@ -162,6 +162,14 @@ pub struct PlanParams {
     /// but in two corpus replays it reached 3 goals fewer than 1e-5 (99 / 157 against 102, with
     /// 975 steps below -4 m/s^2 against 878), so the warm cycles keep the cold plans' gap.
     pub qp_gap_warm: f64,
+    /// A QP also counts as solved once its duality gap is below this fraction of the decrease its
+    /// iterate predicts from the linearisation point (feasible by construction; the gap bounds
+    /// the iterate's distance from the QP's optimum, so the predicted decrease that the step is
+    /// accepted or refused by, and convergence judged by, is then known to this fraction); 0 = off
+    /// [-]. Default 0.01. Measured: the plan bench's warm cycle 11 -> 8 interior-point
+    /// iterations (0.001: 9); corpus replays change in a few fragile files, as any change of QP
+    /// accuracy does (see the README's mpc_cycle_n50 paragraph).
+    pub qp_gap_of_decrease: f64,
     /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
     pub fallback_decel: f64,
 }
@@ -218,6 +226,7 @@ impl Default for PlanParams {
             qp_max_iterations: 100,
             qp_gap: 1e-5,
             qp_gap_warm: 1e-5,
+            qp_gap_of_decrease: 0.01,
             fallback_decel: 4.0,
         }
     }
@@ -296,6 +305,7 @@ impl PlanParams {
         c.count("qp_max_iterations", self.qp_max_iterations as usize, 1, 10_000)?;
         c.within("qp_gap", self.qp_gap, 1e-12, 1e-1, "a duality gap tolerance")?;
         c.within("qp_gap_warm", self.qp_gap_warm, 1e-12, 1e-1, "a duality gap tolerance")?;
+        c.within("qp_gap_of_decrease", self.qp_gap_of_decrease, 0.0, 0.5, "a fraction of the predicted decrease")?;
         c.within("fallback_decel", self.fallback_decel, 0.1, 30.0, "a deceleration [m/s^2]")
     }
 }

@@ -3,12 +3,15 @@
 //! persistent solver through its update functions (presolve off, structural zeros kept). Every QP
 //! is equilibrated here, before it reaches the solver (see [`Scaled`]).
 
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultInfo, DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::qp::{Qp, QpBackend, QpError, QpSolution, Triplets};
+use super::qp::{DecreaseStop, Qp, QpBackend, QpError, QpSolution, Stop, Triplets};
 
 /// A CSC pattern and the map from triplet index to nonzero index (duplicates are summed).
 #[derive(Debug, Clone)]
@@ -49,12 +52,13 @@ impl Pattern {
         self.m == m && self.n == n && self.rows == t.rows && self.cols == t.cols
     }
 
-    fn values(&self, t: &Triplets) -> Vec<f64> {
-        let mut nz = vec![0.0; self.rowval.len()];
+    /// The triplets' values in nonzero order, into `out`.
+    fn values_into(&self, t: &Triplets, out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(self.rowval.len(), 0.0);
         for (i, v) in t.vals.iter().enumerate() {
-            nz[self.map[i]] += v;
+            out[self.map[i]] += v;
         }
-        nz
     }
 
     fn matrix(&self, nz: Vec<f64>) -> CscMatrix<f64> {
@@ -64,8 +68,8 @@ impl Pattern {
 
 /// Settings for SCP subproblems: data updates allowed (no presolve, structural zeros kept), and
 /// accuracy matched to a subproblem whose solution is only a step of an outer loop: duality gap
-/// `gap` (the config's `qp_gap` and `qp_gap_warm`) and feasibility 1e-5, on the equilibrated
-/// problem. Iterative refinement is off (it changed no closed-loop result and cost a quarter of
+/// `gap` (the config's `qp_gap` and `qp_gap_warm`) and feasibility [`FEASIBILITY`], on the
+/// equilibrated problem. Iterative refinement is off (it changed no closed-loop result and cost a quarter of
 /// the time). Clarabel's own equilibration is off: see [`Scaled`].
 fn settings(max_iter: u32, gap: f64) -> Result<DefaultSettings<f64>, QpError> {
     DefaultSettingsBuilder::default()
@@ -75,11 +79,42 @@ fn settings(max_iter: u32, gap: f64) -> Result<DefaultSettings<f64>, QpError> {
         .max_iter(max_iter)
         .tol_gap_abs(gap)
         .tol_gap_rel(gap)
-        .tol_feas(1e-5)
+        .tol_feas(FEASIBILITY)
         .iterative_refinement_enable(false)
         .equilibrate_enable(false)
         .build()
         .map_err(|e| QpError::Setup(format!("settings: {e}")))
+}
+
+/// Primal and dual feasibility every QP is solved to (relative residuals, equilibrated).
+const FEASIBILITY: f64 = 1e-5;
+
+/// The [`DecreaseStop`] of the QP being solved, on the equilibrated objective, read by the
+/// solvers' termination callback after each interior-point iteration (a fraction of 0: none).
+#[derive(Debug, Default)]
+struct DecreaseRule {
+    start: AtomicU64,
+    fraction: AtomicU64,
+}
+
+impl DecreaseRule {
+    fn set(&self, stop: Option<DecreaseStop>, cost_scale: f64) {
+        let (start, fraction) = stop.map_or((0.0, 0.0), |d| (d.start * cost_scale, d.fraction));
+        self.start.store(start.to_bits(), Ordering::Relaxed);
+        self.fraction.store(fraction.to_bits(), Ordering::Relaxed);
+    }
+
+    /// Feasible to clarabel's own tolerance (and not drifting towards infeasibility, as clarabel
+    /// asks of a solution) with a gap below the fraction of the decrease predicted from the start.
+    fn holds(&self, info: &DefaultInfo<f64>) -> bool {
+        let fraction = f64::from_bits(self.fraction.load(Ordering::Relaxed));
+        let start = f64::from_bits(self.start.load(Ordering::Relaxed));
+        fraction > 0.0
+            && info.res_primal < FEASIBILITY
+            && info.res_dual < FEASIBILITY
+            && info.ktratio <= 1.0
+            && info.gap_abs <= fraction * (start - info.cost_primal)
+    }
 }
 
 /// Persistent clarabel solvers for QPs of one layout: one per duality gap asked for (a clarabel
@@ -89,12 +124,21 @@ pub struct Clarabel {
     p_pattern: Option<Pattern>,
     a_pattern: Option<Pattern>,
     solvers: Vec<(f64, DefaultSolver<f64>)>,
+    decrease: Arc<DecreaseRule>,
+    data: Scaled,
 }
 
 impl Clarabel {
     /// A solver allowing `max_iter` interior-point iterations per QP.
     pub fn new(max_iter: u32) -> Self {
-        Clarabel { max_iter, p_pattern: None, a_pattern: None, solvers: Vec::new() }
+        Clarabel {
+            max_iter,
+            p_pattern: None,
+            a_pattern: None,
+            solvers: Vec::new(),
+            decrease: Arc::default(),
+            data: Scaled::default(),
+        }
     }
 
     fn matches(&self, qp: &Qp, m: usize) -> bool {
@@ -106,7 +150,8 @@ impl Clarabel {
 }
 
 impl QpBackend for Clarabel {
-    fn solve(&mut self, qp: &Qp, gap: f64) -> Result<QpSolution, QpError> {
+    fn solve(&mut self, qp: &Qp, stop: Stop) -> Result<QpSolution, QpError> {
+        let gap = stop.gap;
         let m = qp.b.len();
         if !self.matches(qp, m) {
             let pp = Pattern::new(qp.n, qp.n, &qp.p);
@@ -118,7 +163,8 @@ impl QpBackend for Clarabel {
         let (Some(pp), Some(ap)) = (&self.p_pattern, &self.a_pattern) else {
             return Err(QpError::Setup("no pattern".into()));
         };
-        let mut data = Scaled::new(pp, ap, qp);
+        let data = &mut self.data;
+        data.fill(pp, ap, qp);
         data.equilibrate(pp, ap);
         let i = match self.solvers.iter().position(|(g, _)| *g == gap) {
             Some(i) => {
@@ -133,16 +179,19 @@ impl QpBackend for Clarabel {
             None => {
                 let (pm, am) = (pp.matrix(data.p.clone()), ap.matrix(data.a.clone()));
                 let cones = [SupportedConeT::ZeroConeT(qp.n_eq), SupportedConeT::NonnegativeConeT(m - qp.n_eq)];
-                let solver = DefaultSolver::new(&pm, &data.q, &am, &data.b, &cones, settings(self.max_iter, gap)?)
+                let mut solver = DefaultSolver::new(&pm, &data.q, &am, &data.b, &cones, settings(self.max_iter, gap)?)
                     .map_err(|e| QpError::Setup(e.to_string()))?;
+                let rule = Arc::clone(&self.decrease);
+                solver.set_termination_callback(move |info: &DefaultInfo<f64>| rule.holds(info));
                 self.solvers.push((gap, solver));
                 self.solvers.len() - 1
             }
         };
+        self.decrease.set(stop.decrease, data.cost);
         let s = &mut self.solvers[i].1;
         s.solve();
         match s.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            SolverStatus::Solved | SolverStatus::AlmostSolved | SolverStatus::CallbackTerminated => {
                 let z: Vec<f64> = s.solution.x.iter().zip(&data.d).map(|(x, d)| x * d).collect();
                 if z.iter().all(|v| v.is_finite()) {
                     Ok(QpSolution { z, iterations: s.solution.iterations })
@@ -161,12 +210,20 @@ impl QpBackend for Clarabel {
 /// setup, and reapplied to updated data, so every later QP of a persistent solver was solved with
 /// the first QP's scaling (the plan bench's warm cycle: 13 interior-point iterations with the
 /// stale scaling, 11 with a fresh one at the same tolerance).
+/// Its buffers are kept from QP to QP (a fresh set per QP cost page faults on every solve).
+#[derive(Debug, Default)]
 struct Scaled {
     p: Vec<f64>,
     a: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
     d: Vec<f64>,
+    /// The cost's scale factor `c`.
+    cost: f64,
+    /// Scratch of the equilibration: cumulative row scaling, one pass's factors.
+    e: Vec<f64>,
+    dn: Vec<f64>,
+    en: Vec<f64>,
 }
 
 /// Ruiz passes: on the plan bench's warm cycle 1 pass took 14 interior-point iterations, 3 to 40
@@ -176,8 +233,15 @@ const EQUILIBRATION_PASSES: usize = 3;
 const SCALE_BOUNDS: (f64, f64) = (1e-4, 1e4);
 
 impl Scaled {
-    fn new(pp: &Pattern, ap: &Pattern, qp: &Qp) -> Scaled {
-        Scaled { p: pp.values(&qp.p), a: ap.values(&qp.a), q: qp.q.clone(), b: qp.b.clone(), d: vec![1.0; qp.n] }
+    /// Holds `qp` unscaled.
+    fn fill(&mut self, pp: &Pattern, ap: &Pattern, qp: &Qp) {
+        pp.values_into(&qp.p, &mut self.p);
+        ap.values_into(&qp.a, &mut self.a);
+        self.q.clone_from(&qp.q);
+        self.b.clone_from(&qp.b);
+        self.d.clear();
+        self.d.resize(qp.n, 1.0);
+        self.cost = 1.0;
     }
 
     /// Largest magnitude in each column of the symmetric P (given by its upper triangle), into `out`.
@@ -197,8 +261,13 @@ impl Scaled {
         let (lo, hi) = SCALE_BOUNDS;
         // Cumulative row scaling and cost scaling (only their bounds need them: the solution is
         // unscaled by D alone).
-        let (mut e, mut cost) = (vec![1.0; m], 1.0);
-        let (mut dn, mut en) = (vec![0.0_f64; n], vec![0.0_f64; m]);
+        let (mut e, mut dn, mut en) =
+            (std::mem::take(&mut self.e), std::mem::take(&mut self.dn), std::mem::take(&mut self.en));
+        for (v, len, init) in [(&mut e, m, 1.0), (&mut dn, n, 0.0), (&mut en, m, 0.0)] {
+            v.clear();
+            v.resize(len, init);
+        }
+        let mut cost = 1.0;
         // One pass's factor from a norm, keeping the cumulative factor within the bounds.
         let factor = |norm: f64, total: f64| {
             let f = if norm == 0.0 { 1.0 } else { 1.0 / norm.sqrt() };
@@ -240,6 +309,8 @@ impl Scaled {
                 cost *= f;
             }
         }
+        self.cost = cost;
+        (self.e, self.dn, self.en) = (e, dn, en);
     }
 }
 
@@ -263,12 +334,12 @@ mod tests {
     #[test]
     fn solves_and_reuses_the_layout() {
         let mut s = Clarabel::new(100);
-        let z = s.solve(&small(), 1e-8).unwrap().z;
+        let z = s.solve(&small(), Stop::gap(1e-8)).unwrap().z;
         assert!((z[0] - 1.5).abs() < 1e-4 && (z[1] - 0.5).abs() < 1e-4, "{z:?}");
         // Same layout, new data: the solver is updated, not rebuilt.
         let mut qp = small();
         qp.b = vec![2.0, 5.0];
-        let z = s.solve(&qp, 1e-8).unwrap().z;
+        let z = s.solve(&qp, Stop::gap(1e-8)).unwrap().z;
         assert!((z[0] - 0.5).abs() < 1e-4 && (z[1] - 1.5).abs() < 1e-4, "{z:?}");
         assert!((qp.objective(&z) - (0.25 + 0.25 - 5.0)).abs() < 1e-4);
     }
@@ -278,14 +349,33 @@ mod tests {
     #[test]
     fn each_gap_is_solved_to_its_own_tolerance() {
         let mut s = Clarabel::new(100);
-        let tight = s.solve(&small(), 1e-10).unwrap();
-        let loose = s.solve(&small(), 1e-2).unwrap();
+        let tight = s.solve(&small(), Stop::gap(1e-10)).unwrap();
+        let loose = s.solve(&small(), Stop::gap(1e-2)).unwrap();
         assert_eq!(s.solvers.len(), 2);
         assert!(loose.iterations < tight.iterations, "{} vs {}", loose.iterations, tight.iterations);
         assert!((tight.z[0] - 1.5).abs() < 1e-8 && (loose.z[0] - 1.5).abs() < 1e-1, "{:?} {:?}", tight.z, loose.z);
         // Back to the first gap: its solver is updated, not rebuilt.
-        assert_eq!(s.solve(&small(), 1e-10).unwrap(), tight);
+        assert_eq!(s.solve(&small(), Stop::gap(1e-10)).unwrap(), tight);
         assert_eq!(s.solvers.len(), 2);
+    }
+
+    /// From the feasible point (2, 0), objective 0, the optimum -2.5 is a decrease of 2.5: a
+    /// solve that may stop at a gap of a tenth of the predicted decrease stops earlier than the
+    /// gap alone allows, with its objective within that tenth of the optimum; a fraction of 0
+    /// changes nothing, and the rule holds for one solve only.
+    #[test]
+    fn a_gap_below_a_fraction_of_the_predicted_decrease_stops_early() {
+        let mut s = Clarabel::new(100);
+        let start = small().objective(&[2.0, 0.0]);
+        assert_eq!(start, 0.0);
+        let by_gap = s.solve(&small(), Stop::gap(1e-10)).unwrap();
+        let rule = |fraction| Stop { gap: 1e-10, decrease: Some(DecreaseStop { start, fraction }) };
+        let early = s.solve(&small(), rule(0.1)).unwrap();
+        assert!(early.iterations < by_gap.iterations, "{} vs {}", early.iterations, by_gap.iterations);
+        let f = small().objective(&early.z);
+        assert!(f + 2.5 >= -1e-6 && f + 2.5 <= 0.1 * (start - f), "objective {f}");
+        assert_eq!(s.solve(&small(), rule(0.0)).unwrap(), by_gap);
+        assert_eq!(s.solve(&small(), Stop::gap(1e-10)).unwrap(), by_gap);
     }
 
     /// The QP of `small` with its cost times 1e5, its variables in other units (z1 = 1e-3 w1) and
@@ -302,7 +392,7 @@ mod tests {
         qp.b = vec![2.0, 0.5 * 1e4];
         let mut s = Clarabel::new(100);
         for _ in 0..2 {
-            let w = s.solve(&qp, 1e-8).unwrap().z;
+            let w = s.solve(&qp, Stop::gap(1e-8)).unwrap().z;
             assert!((w[0] - 1.5).abs() < 1e-4 && (w[1] * 1e-3 - 0.5).abs() < 1e-4, "{w:?}");
         }
     }
@@ -317,7 +407,7 @@ mod tests {
         qp.a.push(1, 0, 1.0);
         qp.a.push(1, 1, 1.0);
         qp.b = vec![2.0, -1.0];
-        match Clarabel::new(100).solve(&qp, 1e-8) {
+        match Clarabel::new(100).solve(&qp, Stop::gap(1e-8)) {
             Err(QpError::Status(s)) => assert!(s.contains("Infeasible"), "{s}"),
             other => panic!("{other:?}"),
         }

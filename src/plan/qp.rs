@@ -136,9 +136,36 @@ pub struct QpSolution {
     pub iterations: u32,
 }
 
+/// When a QP is solved well enough.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stop {
+    /// The duality gap, absolute and relative: solved once it is below this.
+    pub gap: f64,
+    /// Also solved once the gap is below a fraction of the decrease the iterate predicts: the
+    /// objective at the point the QP was built at (a feasible point of it) and the fraction. The
+    /// gap bounds how far the iterate's objective is above the optimum, so the decrease that the
+    /// SCP judges a step by is then known to that fraction.
+    pub decrease: Option<DecreaseStop>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecreaseStop {
+    /// The QP's objective at its feasible starting point.
+    pub start: f64,
+    /// The gap allowed, as a fraction of `start` minus the iterate's objective.
+    pub fraction: f64,
+}
+
+impl Stop {
+    /// Solved to the duality gap `gap` alone.
+    pub fn gap(gap: f64) -> Stop {
+        Stop { gap, decrease: None }
+    }
+}
+
 /// Something that solves the SCP's QPs. Implementations may keep state (a factorisation
 /// pattern) between calls; the SCP emits QPs of one layout in one order.
 pub trait QpBackend: Send {
-    /// Solves `qp` to the duality gap `gap` (absolute and relative).
-    fn solve(&mut self, qp: &Qp, gap: f64) -> Result<QpSolution, QpError>;
+    /// Solves `qp` until `stop` holds (feasibility to the backend's own tolerance).
+    fn solve(&mut self, qp: &Qp, stop: Stop) -> Result<QpSolution, QpError>;
 }

@@ -17,7 +17,7 @@ use super::layout::Layout;
 use super::model::Input;
 use super::model::{vehicle_state, StateJac, INPUT_JAC_PATTERN, STATE_JAC_PATTERN};
 use super::problem::Problem;
-use super::qp::{Qp, QpBackend};
+use super::qp::{DecreaseStop, Qp, QpBackend, Stop};
 use super::terms::{rows, slacks, CostBreakdown, Term};
 use super::trajectory::Trajectory;
 use super::trust::{TrustRegion, Verdict};
@@ -217,7 +217,10 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
         let z_bar = build_qp(problem, &best, &trust, curvature, &mut qp);
         solves += 1;
         let clock = Instant::now();
-        let solved = backend.solve(&qp, gap);
+        // The QP starts feasible at z_bar, so its gap can be measured against the decrease.
+        let decrease = (p.qp_gap_of_decrease > 0.0)
+            .then(|| DecreaseStop { start: qp.objective(&z_bar), fraction: p.qp_gap_of_decrease });
+        let solved = backend.solve(&qp, Stop { gap, decrease });
         qp_ms += clock.elapsed().as_secs_f64() * 1e3;
         let z = match solved {
             Ok(s) => {
@@ -268,7 +271,8 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
                 let shifted = Qp { b, ..qp.clone() };
                 solves += 1;
                 let clock = Instant::now();
-                let solved = backend.solve(&shifted, gap);
+                // Shifted rows need not hold at z_bar: the gap alone.
+                let solved = backend.solve(&shifted, Stop::gap(gap));
                 qp_ms += clock.elapsed().as_secs_f64() * 1e3;
                 match solved {
                     Ok(s) => {

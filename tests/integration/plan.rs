@@ -8,7 +8,7 @@ use planner::config::Config;
 use planner::plan::footprint::Curvature;
 use planner::plan::layout::{Layout, SlackKind};
 use planner::plan::model::{to_state, Input, State};
-use planner::plan::qp::{Qp, QpBackend, QpError, QpSolution};
+use planner::plan::qp::{Qp, QpBackend, QpError, QpSolution, Stop};
 use planner::plan::scp::build_qp;
 use planner::plan::terms::{slacks, Term};
 use planner::plan::trust::TrustRegion;
@@ -197,12 +197,12 @@ struct Failing {
 }
 
 impl QpBackend for Failing {
-    fn solve(&mut self, qp: &Qp, gap: f64) -> Result<QpSolution, QpError> {
+    fn solve(&mut self, qp: &Qp, stop: Stop) -> Result<QpSolution, QpError> {
         self.calls += 1;
         if self.fail.contains(&self.calls) {
             return Err(QpError::Status("InjectedFailure".into()));
         }
-        self.inner.solve(qp, gap)
+        self.inner.solve(qp, stop)
     }
 }
 
@@ -519,10 +519,13 @@ fn second_order_corrections_step_back_onto_curved_constraints() {
         for _ in 0..8 {
             let mut qp = Qp::default();
             build_qp(&p, &t, &TrustRegion::new(&s.cfg.plan), Curvature::Analytic, &mut qp);
-            let z = backend.solve(&qp, s.cfg.plan.qp_gap).expect("the QP solves").z;
+            let z = backend.solve(&qp, Stop::gap(s.cfg.plan.qp_gap)).expect("the QP solves").z;
             let cand = p.evaluate(layout.inputs(&z));
             if let Some(b) = second_order_rhs(&p, &layout, &qp, &z, &cand) {
-                let z2 = backend.solve(&Qp { b, ..qp.clone() }, s.cfg.plan.qp_gap).expect("the corrected QP solves").z;
+                let z2 = backend
+                    .solve(&Qp { b, ..qp.clone() }, Stop::gap(s.cfg.plan.qp_gap))
+                    .expect("the corrected QP solves")
+                    .z;
                 let corrected = p.evaluate(layout.inputs(&z2));
                 if cand.cost.corridor > 1e-6 {
                     assert!(
