@@ -162,13 +162,14 @@ pub struct PlanParams {
     /// but in two corpus replays it reached 3 goals fewer than 1e-5 (99 / 157 against 102, with
     /// 975 steps below -4 m/s^2 against 878), so the warm cycles keep the cold plans' gap.
     pub qp_gap_warm: f64,
-    /// A QP also counts as solved once its duality gap is below this fraction of the decrease its
-    /// iterate predicts from the linearisation point (feasible by construction; the gap bounds
-    /// the iterate's distance from the QP's optimum, so the predicted decrease that the step is
-    /// accepted or refused by, and convergence judged by, is then known to this fraction); 0 = off
-    /// [-]. Default 0.01. Measured: the plan bench's warm cycle 11 -> 8 interior-point
-    /// iterations (0.001: 9); corpus replays change in a few fragile files, as any change of QP
-    /// accuracy does (see the README's mpc_cycle_n50 paragraph).
+    /// A QP of a warm-started cycle also counts as solved once its duality gap is below this
+    /// fraction of the decrease its iterate predicts from the linearisation point (feasible by
+    /// construction; the gap bounds the iterate's distance from the QP's optimum, so the
+    /// predicted decrease that the cycle's one step is accepted or refused by is then known to
+    /// this fraction); 0 = off [-]. Default 0.01. Cold plans iterate to an optimum and solve
+    /// every QP to `qp_gap`. Measured: the plan bench's warm cycle 11 -> 8 interior-point
+    /// iterations (0.001: 9); applied to cold plans too, it changed US101-4_1's first plan and
+    /// the ego then ran into an agent there.
     pub qp_gap_of_decrease: f64,
     /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
     pub fallback_decel: f64,

@@ -218,7 +218,7 @@ pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn
         solves += 1;
         let clock = Instant::now();
         // The QP starts feasible at z_bar, so its gap can be measured against the decrease.
-        let decrease = (p.qp_gap_of_decrease > 0.0)
+        let decrease = (is_warm && p.qp_gap_of_decrease > 0.0)
             .then(|| DecreaseStop { start: qp.objective(&z_bar), fraction: p.qp_gap_of_decrease });
         let solved = backend.solve(&qp, Stop { gap, decrease });
         qp_ms += clock.elapsed().as_secs_f64() * 1e3;
