@@ -69,8 +69,8 @@ impl Pattern {
 /// Settings for SCP subproblems: data updates allowed (no presolve, structural zeros kept), and
 /// accuracy matched to a subproblem whose solution is only a step of an outer loop: duality gap
 /// `gap` (the config's `qp_gap` and `qp_gap_warm`) and feasibility [`FEASIBILITY`], on the
-/// equilibrated problem. Iterative refinement is off (it changed no closed-loop result and cost a quarter of
-/// the time). Clarabel's own equilibration is off: see [`Scaled`].
+/// equilibrated problem. Iterative refinement is off (it changed no closed-loop result and cost a
+/// quarter of the time). Clarabel's own equilibration is off: see [`Scaled`].
 fn settings(max_iter: u32, gap: f64) -> Result<DefaultSettings<f64>, QpError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
