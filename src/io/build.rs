@@ -129,7 +129,17 @@ fn build_agent(a: &RawAgent, path: &str, src: &Source) -> Result<Agent, InputErr
             };
         }
     }
-    Ok(Agent { id: a.id.clone(), class: a.class, length, width, track: Track { states } })
+    let mut sizes = Vec::new();
+    if a.track.iter().any(|s| s.length.is_some() || s.width.is_some()) {
+        for (k, s) in a.track.iter().enumerate() {
+            let sp = format!("{path}.track[{k}]");
+            sizes.push([
+                positive(src, &format!("{sp}.length"), s.length.unwrap_or(length))?,
+                positive(src, &format!("{sp}.width"), s.width.unwrap_or(width))?,
+            ]);
+        }
+    }
+    Ok(Agent { id: a.id.clone(), class: a.class, length, width, track: Track { states }, sizes })
 }
 
 fn window(src: &Source, path: &str, w: Option<[f64; 2]>) -> Result<Option<[f64; 2]>, InputError> {

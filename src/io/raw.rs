@@ -134,6 +134,12 @@ pub(crate) struct RawState {
     pub vy: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub a: Option<f64>,
+    /// The box at this state where it differs from the agent's (an occupancy of a set-based
+    /// prediction grows with time) [m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

@@ -45,6 +45,17 @@ impl Perception {
         cfg: &Config,
         file: Option<&FilePredictions>,
     ) -> Perception {
+        // An agent whose box changes along its track (an occupancy set, the file's prediction)
+        // is seen with the box covering its boxes over the horizon.
+        let sized: Vec<Agent>;
+        let agents = if agents.iter().any(|a| !a.sizes.is_empty()) {
+            let h = cfg.plan.horizon();
+            sized =
+                agents.iter().map(|a| if a.sizes.is_empty() { a.clone() } else { a.sized_over(t, t + h) }).collect();
+            &sized[..]
+        } else {
+            agents
+        };
         let predictions = predict_all(map, agents, t, &cfg.prediction, file);
         let route = crate::field::EgoRoute { route: &ego.route, reference: &ego.reference };
         let field = Field::build(map, agents, &predictions, Some(route), cfg);

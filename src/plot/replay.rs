@@ -147,7 +147,7 @@ pub fn render(scenario: &Scenario, report: &Report, trace: &Trace, extent: Optio
                 if !ext.contains(s.pos) {
                     continue;
                 }
-                let fp = box_corners(s.pos, s.yaw, a.length, a.width);
+                let fp = a.footprint(&s);
                 chart.draw_series(std::iter::once(Polygon::new(closed(&fp), col.mix(0.9).filled()))).map_err(pe)?;
                 chart.draw_series(std::iter::once(PathElement::new(closed(&fp), WHITE.stroke_width(1)))).map_err(pe)?;
                 labelled[i] = true;

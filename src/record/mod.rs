@@ -179,7 +179,7 @@ pub fn write(path: &Path, scenario: &Scenario, trace: &Trace, cfg: &Config) -> a
             .enumerate()
             .filter_map(|(i, a)| {
                 trace.agents[k][i]
-                    .map(|st| labelled_box(t, &a.id, st.pos, st.yaw, (a.length, a.width), class_rgba(a.class)))
+                    .map(|st| labelled_box(t, &a.id, st.pos, st.yaw, a.size_at(st.t), class_rgba(a.class)))
             })
             .collect();
         put(&mut w, "/agents", t, &replace_all(t, agents))?;

@@ -111,12 +111,46 @@ pub struct Agent {
     /// Footprint width [m].
     pub width: f64,
     pub track: Track,
+    /// The box [length, width] at each track state where it changes along the track (an
+    /// occupancy set's shapes); empty = `length` x `width` throughout, which then cover them all.
+    pub sizes: Vec<[f64; 2]>,
 }
 
 impl Agent {
+    /// The box (length, width) at time `t`: between two states the larger of theirs.
+    pub fn size_at(&self, t: f64) -> (f64, f64) {
+        if self.sizes.len() != self.track.states.len() || self.sizes.is_empty() {
+            return (self.length, self.width);
+        }
+        let i = self.track.states.partition_point(|s| s.t <= t + 1e-9);
+        let (a, b) = (self.sizes[i.saturating_sub(1)], self.sizes[i.min(self.sizes.len() - 1)]);
+        let exact = i > 0 && (self.track.states[i - 1].t - t).abs() <= 1e-9;
+        if exact {
+            (a[0], a[1])
+        } else {
+            (a[0].max(b[0]), a[1].max(b[1]))
+        }
+    }
+
+    /// The largest box (length, width) over the times `t0 ..= t1`.
+    pub fn size_over(&self, t0: f64, t1: f64) -> (f64, f64) {
+        let (a, b) = (self.size_at(t0), self.size_at(t1));
+        let within = self.sizes.iter().zip(&self.track.states).filter(|(_, s)| s.t >= t0 && s.t <= t1);
+        within.fold((a.0.max(b.0), a.1.max(b.1)), |(l, w), (z, _)| (l.max(z[0]), w.max(z[1])))
+    }
+
+    /// The agent as perceived for the times `t0 ..= t1`: one box covering its boxes then, for
+    /// the whole track. (An occupancy set is the file's own prediction of where the obstacle may
+    /// be; its boxes grow with the time ahead.)
+    pub fn sized_over(&self, t0: f64, t1: f64) -> Agent {
+        let (length, width) = self.size_over(t0, t1);
+        Agent { length, width, sizes: Vec::new(), ..self.clone() }
+    }
+
     /// Footprint corners at a state.
     pub fn footprint(&self, s: &AgentState) -> [Vec2; 4] {
-        box_corners(s.pos, s.yaw, self.length, self.width)
+        let (length, width) = self.size_at(s.t);
+        box_corners(s.pos, s.yaw, length, width)
     }
 }
 
@@ -129,5 +163,37 @@ pub fn default_size(class: AgentClass) -> (f64, f64) {
         AgentClass::Motorcycle => (2.2, 0.8),
         AgentClass::Bicycle => (1.8, 0.6),
         AgentClass::Pedestrian => (0.6, 0.6),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::v2;
+
+    #[test]
+    fn an_occupancy_sets_box_is_its_own_at_each_state_and_covers_them_over_a_window() {
+        let at = |t: f64| AgentState { t, pos: v2(10.0 * t, 0.0), yaw: 0.0, v: 10.0, vel: v2(10.0, 0.0), acc: 0.0 };
+        let mut a = Agent {
+            id: "set".into(),
+            class: AgentClass::Car,
+            length: 9.0,
+            width: 3.0,
+            track: Track { states: vec![at(0.0), at(0.1), at(0.2)] },
+            sizes: vec![[5.0, 2.0], [7.0, 2.5], [9.0, 3.0]],
+        };
+        assert_eq!(a.size_at(0.1), (7.0, 2.5));
+        // Between two states the larger; before the first and after the last, theirs.
+        assert_eq!(a.size_at(0.05), (7.0, 2.5));
+        assert_eq!(a.size_at(-1.0), (5.0, 2.0));
+        assert_eq!(a.size_at(3.0), (9.0, 3.0));
+        assert_eq!(a.size_over(0.0, 0.1), (7.0, 2.5));
+        assert_eq!(a.size_over(0.0, 5.0), (9.0, 3.0));
+        let seen = a.sized_over(0.0, 0.1);
+        assert_eq!((seen.length, seen.width, seen.size_at(0.2)), (7.0, 2.5, (7.0, 2.5)));
+        assert_eq!(a.footprint(&at(0.0))[0], v2(2.5, -1.0));
+        // Without sizes the agent's own box throughout.
+        a.sizes.clear();
+        assert_eq!((a.size_at(0.0), a.size_over(0.0, 1.0)), ((9.0, 3.0), (9.0, 3.0)));
     }
 }

@@ -9,11 +9,11 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use super::contact;
 use super::idm::{Mover, Traffic};
 use super::metrics::{self, agent_boxes, ego_box};
 use super::trace::{StepLog, Trace};
 use crate::config::{Config, VehicleParams};
+use super::contact;
 use crate::error::InputError;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
 use crate::plan::{Perception, Plan, Planner, Snapshot};
@@ -168,6 +168,7 @@ impl<'a> ClosedLoop<'a> {
             length: body.length,
             width: body.width,
             track: Track { states },
+            sizes: Vec::new(),
         }
     }
 

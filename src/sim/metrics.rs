@@ -3,8 +3,8 @@
 
 use serde::Serialize;
 
-use super::contact::{self, Box2};
 use super::Trace;
+use super::contact::{self, Box2};
 use crate::geometry::{heading, Vec2};
 use crate::plan::PlanStatus;
 use crate::scene::{Agent, AgentState, Body, Ego, Goal, GoalGap, Pose, Scenario};
@@ -227,7 +227,10 @@ pub fn agent_boxes(agents: &[Agent], states: &[Option<AgentState>]) -> Vec<(usiz
         .iter()
         .enumerate()
         .filter_map(|(i, s)| {
-            s.map(|s| (i, Box2 { c: s.pos, yaw: s.yaw, length: agents[i].length, width: agents[i].width }))
+            s.map(|s| {
+                let (length, width) = agents[i].size_at(s.t);
+                (i, Box2 { c: s.pos, yaw: s.yaw, length, width })
+            })
         })
         .collect()
 }

@@ -274,6 +274,24 @@ fn an_obstacle_at_the_ego_pose_is_the_logged_ego() {
 }
 
 #[test]
+fn an_occupancy_set_gives_each_state_its_own_box() {
+    // USA_US101-1_1_S-1: obstacle 484 is a 5.18 x 1.49 m car at step 0 and then a set-based
+    // prediction whose occupancies grow with the time ahead. One box covering all of them made
+    // the ego touch it at 0.1 s, where the occupancy of that step is still 1 m away (CommonRoad's
+    // checker accepts the solution).
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_US101-1_1_S-1.xml");
+    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let a = s.agents.iter().find(|a| a.id == "484").unwrap();
+    assert_eq!(a.sizes.len(), a.track.states.len());
+    let (l0, w0) = a.size_at(0.0);
+    assert!((l0 - 5.1816).abs() < 1e-9 && (w0 - 1.4935).abs() < 1e-9, "{l0} {w0}");
+    let (l1, _) = a.size_at(0.1);
+    assert!(l1 > l0 + 1.0 && l1 < a.length, "{l1} against the covering {}", a.length);
+    let (report, _) = replay(&s, &Config::default(), &ReplayOptions::default(), &path_str(&f)).unwrap();
+    assert!(report.collision.is_none(), "{:?}", report.collision);
+}
+
+#[test]
 fn tracks_end_before_a_gap_no_obstacle_of_their_class_could_bridge() {
     // DEU_Ffb-1_208 (PedSim): pedestrians recorded at 1.2 m/s are given at steps 0 and 1 and then
     // at step 20, up to 190 m away; interpolated, they crossed the map at up to 155 m/s.

@@ -3,10 +3,10 @@
 //! reports; the output files.
 
 use planner::config::Config;
+use planner::sim::contact::{overlaps, Box2};
 use planner::geometry::v2;
 use planner::plan::SpeedTarget;
 use planner::scene::{Agent, AgentClass, AgentState, Track};
-use planner::sim::contact::{overlaps, Box2};
 use planner::sim::{replay, ReplayOptions};
 
 use crate::common::{files, scenario};
@@ -63,6 +63,7 @@ fn stopped_car_scenario() -> planner::scene::Scenario {
         length: 4.5,
         width: 1.8,
         track: Track { states: vec![s] },
+        sizes: Vec::new(),
     }];
     sc
 }

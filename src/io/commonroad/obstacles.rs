@@ -142,7 +142,12 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
             let init = x.child(o, "initialState");
             let mut last = None;
             if let Some(s) = init {
-                track.push((x.time_step(s)?, state(x, s, k_ref, dt)?));
+                let mut first = state(x, s, k_ref, dt)?;
+                if x.child(o, "occupancySet").is_some() {
+                    let (l, w, ..) = local_box(&shapes);
+                    (first.length, first.width) = (Some(l), Some(w));
+                }
+                track.push((x.time_step(s)?, first));
             } else if x.child(o, "occupancySet").is_none() {
                 return Err(x.err(o, "expected an <initialState> element"));
             }
@@ -335,8 +340,10 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
         let [a, b] = x.interval(o, "time")?.ok_or_else(|| x.err(o, "expected a <time> element"))?;
         let k = ((a + b) / 2.0).round() as i64;
         let pts: Vec<Vec2> = shapes(x, x.req(o, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
-        let (c, yaw) = principal_box(&pts);
-        out.push((k, RawState { t: (k - k_ref) as f64 * dt, x: c.x, y: c.y, yaw: Some(yaw), ..Default::default() }));
+        let (c, yaw, [l, w]) = principal_box(&pts);
+        let t = (k - k_ref) as f64 * dt;
+        let (length, width) = (Some(l.max(0.1)), Some(w.max(0.1)));
+        out.push((k, RawState { t, x: c.x, y: c.y, yaw: Some(yaw), length, width, ..Default::default() }));
     }
     // Orient each box along the motion (the principal axis has no sign).
     for i in 0..out.len() {
@@ -353,8 +360,8 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
     Ok(out)
 }
 
-/// Centre and principal-axis heading of a point set.
-fn principal_box(pts: &[Vec2]) -> (Vec2, f64) {
+/// Centre, principal-axis heading and extents (along, across) of the box covering a point set.
+fn principal_box(pts: &[Vec2]) -> (Vec2, f64, [f64; 2]) {
     let n = pts.len().max(1) as f64;
     let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
@@ -371,22 +378,18 @@ fn principal_box(pts: &[Vec2]) -> (Vec2, f64) {
         let (a, b) = ((p - m).dot(&u), (p - m).dot(&w));
         (lo, hi, lo2, hi2) = (lo.min(a), hi.max(a), lo2.min(b), hi2.max(b));
     }
-    (m + u * ((lo + hi) / 2.0) + w * ((lo2 + hi2) / 2.0), yaw)
+    (m + u * ((lo + hi) / 2.0) + w * ((lo2 + hi2) / 2.0), yaw, [hi - lo, hi2 - lo2])
 }
 
-/// The size of the boxes covering an occupancy set (the largest extent along and across each
-/// occupancy's principal axis), so that the agent's box covers every occupancy.
+/// The size of the box covering every occupancy of a set (the largest extent along and across
+/// each occupancy's principal axis); each state also carries its own occupancy's box.
 fn occupancy_extent(x: &Xml, o: Node) -> Res<Option<(f64, f64)>> {
     let Some(occ) = x.child(o, "occupancySet") else { return Ok(None) };
     let (mut l, mut w) = (0.0f64, 0.0f64);
     for oc in x.children(occ, "occupancy") {
         let pts: Vec<Vec2> = shapes(x, x.req(oc, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
-        let (c, yaw) = principal_box(&pts);
-        let (u, n) = (heading(yaw), left_normal(heading(yaw)));
-        for p in &pts {
-            l = l.max(2.0 * (p - c).dot(&u).abs());
-            w = w.max(2.0 * (p - c).dot(&n).abs());
-        }
+        let [a, b] = principal_box(&pts).2;
+        (l, w) = (l.max(a), w.max(b));
     }
     Ok((l > 0.0).then_some((l, w.max(0.1))))
 }
