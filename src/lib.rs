@@ -8,6 +8,7 @@
 
 pub mod bounds;
 pub mod config;
+pub mod contact;
 pub mod error;
 pub mod field;
 pub mod geometry;

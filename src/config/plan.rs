@@ -173,6 +173,14 @@ pub struct PlanParams {
     pub qp_gap_of_decrease: f64,
     /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
     pub fallback_decel: f64,
+    /// The checked safety filter's horizon [s]: a plan whose footprint box touches the box of a
+    /// likely predicted mode of an agent that is not a follower within this time is replaced by
+    /// the checked alternative that touches latest (see `plan::safety`); 0 = off. Default 2.0
+    /// (braking at 6 m/s^2 from 12 m/s, a speed of urban traffic, takes that long).
+    pub safety_horizon: f64,
+    /// The agents' boxes are grown by this on every side for the safety filter's check [m].
+    /// Default 0.1.
+    pub safety_margin: f64,
 }
 
 impl Default for PlanParams {
@@ -229,6 +237,8 @@ impl Default for PlanParams {
             qp_gap_warm: 1e-5,
             qp_gap_of_decrease: 0.01,
             fallback_decel: 4.0,
+            safety_horizon: 2.0,
+            safety_margin: 0.1,
         }
     }
 }
@@ -307,6 +317,8 @@ impl PlanParams {
         c.within("qp_gap", self.qp_gap, 1e-12, 1e-1, "a duality gap tolerance")?;
         c.within("qp_gap_warm", self.qp_gap_warm, 1e-12, 1e-1, "a duality gap tolerance")?;
         c.within("qp_gap_of_decrease", self.qp_gap_of_decrease, 0.0, 0.5, "a fraction of the predicted decrease")?;
-        c.within("fallback_decel", self.fallback_decel, 0.1, 30.0, "a deceleration [m/s^2]")
+        c.within("fallback_decel", self.fallback_decel, 0.1, 30.0, "a deceleration [m/s^2]")?;
+        c.within("safety_horizon", self.safety_horizon, 0.0, MAX_HORIZON, "a horizon [s]")?;
+        c.within("safety_margin", self.safety_margin, 0.0, 5.0, "a margin [m]")
     }
 }

@@ -12,6 +12,7 @@
 //! - [`terms`]: the cost terms, each with its value and its QP model.
 //! - [`layout`], [`qp`], [`clarabel`]: the QP's variables, its assembly and its solver.
 //! - [`trust`], [`guess`], [`scp`]: trust region, initial guesses and the SCP loop.
+//! - [`safety`]: the exact check of a plan against the predicted agents, and its alternatives.
 //! - [`planner`]: the planner that owns all of it; [`speed`]: the speed it aims for.
 
 pub mod clarabel;
@@ -25,6 +26,7 @@ pub mod planner;
 pub mod problem;
 pub mod profile;
 pub mod qp;
+pub mod safety;
 pub mod scp;
 pub mod snapshot;
 pub mod speed;

@@ -3,6 +3,7 @@
 //! vanishes (a(s) = q (s - s_pt)^2 with s_pt = 0), so risk alone does not keep the ego off a
 //! stopped car; these keep-out constraints do.
 
+use crate::contact::Box2;
 use crate::geometry::{heading, Vec2};
 use crate::predict::Prediction;
 use crate::scene::Agent;
@@ -25,10 +26,13 @@ pub fn cover(length: f64, width: f64) -> (Vec<f64>, f64) {
 }
 
 /// Per plan step k (time k dt), the circles of every agent mode with probability at least
-/// `min_probability` (the most likely mode of each agent always counts).
+/// `min_probability` (the most likely mode of each agent always counts), and the boxes they
+/// cover (for the exact check of [`super::safety`]).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Obstacles {
     pub steps: Vec<Vec<Circle>>,
+    /// Per plan step, (agent, its box) of the same modes.
+    pub boxes: Vec<Vec<(usize, Box2)>>,
 }
 
 impl Obstacles {
@@ -40,20 +44,22 @@ impl Obstacles {
         min_probability: f64,
     ) -> Obstacles {
         let mut out = vec![Vec::new(); steps + 1];
+        let mut boxes = vec![Vec::new(); steps + 1];
         for pr in predictions {
             let a = &agents[pr.agent];
             let (offsets, r) = cover(a.length, a.width);
             let best = pr.modes.iter().map(|m| m.probability).fold(0.0, f64::max);
             for m in pr.modes.iter().filter(|m| m.probability >= min_probability || m.probability >= best) {
-                for (k, circles) in out.iter_mut().enumerate() {
+                for (k, (circles, at)) in out.iter_mut().zip(boxes.iter_mut()).enumerate() {
                     let t = k as f64 * dt;
                     let Some((pos, yaw)) = pose_at(m, t, pr.state.yaw) else { continue };
                     let h = heading(yaw);
                     circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r, agent: pr.agent }));
+                    at.push((pr.agent, Box2 { c: pos, yaw, length: a.length, width: a.width }));
                 }
             }
         }
-        Obstacles { steps: out }
+        Obstacles { steps: out, boxes }
     }
 }
 

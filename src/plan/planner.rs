@@ -9,6 +9,7 @@ use super::placement::through_goal;
 use super::problem::Problem;
 use super::profile::RouteProfile;
 use super::qp::QpBackend;
+use super::safety::checked;
 use super::scp::{optimise, Plan, PlanStatus};
 use super::snapshot::Snapshot;
 use super::speed::speed_target;
@@ -99,7 +100,8 @@ impl Planner {
     pub fn plan(&mut self, snap: &Snapshot, warm: Option<&[Input]>) -> Plan {
         let Planner { ego, params, vehicle, model, footprint, profile, backend } = self;
         let problem = assemble(ego, params, vehicle, model, footprint, profile, snap);
-        optimise(&problem, warm, backend.as_mut())
+        let plan = optimise(&problem, warm, backend.as_mut());
+        checked(&problem, plan, warm)
     }
 
     /// The planner's objective and constraint violations of given inputs from the snapshot:

@@ -47,6 +47,9 @@ pub enum PlanStatus {
     TimeBudget,
     /// Repeated QP failures: a braking plan along the route.
     Fallback,
+    /// The plan touched a predicted agent within the safety horizon and was replaced by a checked
+    /// alternative (see [`super::safety`]).
+    SafetyFilter,
 }
 
 /// A plan: the trajectory and how it was found.

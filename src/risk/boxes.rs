@@ -1,8 +1,8 @@
 //! Boxes on RiskBench states: the ego's, and each actor's, known from a recording or estimated
 //! (state files carry no sizes: a car, 4.5 x 1.8 m, along its relative velocity when it moves).
 
+use crate::contact::Box2;
 use crate::geometry::Vec2;
-use crate::sim::contact::Box2;
 
 use super::states::Observed;
 

@@ -5,12 +5,12 @@
 use serde::Serialize;
 
 use crate::config::{Config, ScoreVariant, VisibilityShape};
+use crate::contact::Box2;
 use crate::field::maf::ModeField;
 use crate::field::{Grid, Scratch};
 use crate::plan::Perception;
 use crate::predict::{Mode, ModePoint};
 use crate::scene::Scenario;
-use crate::sim::contact::Box2;
 use crate::sim::Trace;
 
 use super::visibility::{occluders, Shape, Visibility};

@@ -18,8 +18,8 @@ use parry2d_f64::query::{Ray, RayCast};
 use parry2d_f64::shape::Cuboid;
 
 use crate::config::{RiskParams, VisibilityShape};
+use crate::contact::Box2;
 use crate::geometry::{box_corners, cross, v2, wrap_angle, Polygon, Vec2};
-use crate::sim::contact::Box2;
 
 use super::boxes::actor_box;
 use super::states::States;

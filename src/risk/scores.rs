@@ -12,8 +12,8 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::config::{Config, Tracker};
+use crate::contact::distance;
 use crate::geometry::{v2, Vec2};
-use crate::sim::contact::distance;
 
 use super::boxes::{actor_box, ego_box};
 use super::kalman::Kalman;

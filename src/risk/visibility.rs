@@ -8,9 +8,9 @@ use parry2d_f64::math::{Pose, Vector as PVec};
 use parry2d_f64::query::{Ray, RayCast};
 use parry2d_f64::shape::{ConvexPolygon, Cuboid};
 
+use crate::contact::Box2;
 use crate::geometry::{Polygon, Vec2};
 use crate::scene::Map;
-use crate::sim::contact::Box2;
 
 /// Which polygon the ray endpoints make.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -13,7 +13,7 @@ use super::idm::{Mover, Traffic};
 use super::metrics::{self, agent_boxes, ego_box};
 use super::trace::{StepLog, Trace};
 use crate::config::{Config, VehicleParams};
-use super::contact;
+use crate::contact;
 use crate::error::InputError;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
 use crate::plan::{Perception, Plan, Planner, Snapshot};

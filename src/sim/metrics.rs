@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use super::Trace;
-use super::contact::{self, Box2};
+use crate::contact::{self, Box2};
 use crate::geometry::{heading, Vec2};
 use crate::plan::PlanStatus;
 use crate::scene::{Agent, AgentState, Body, Ego, Goal, GoalGap, Pose, Scenario};

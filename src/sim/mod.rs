@@ -2,7 +2,6 @@
 //! cadence; [`metrics`] turns the [`Trace`] into a report; [`idm`] makes traffic react.
 
 pub mod closed_loop;
-pub mod contact;
 pub mod idm;
 pub mod metrics;
 pub mod multi;

@@ -179,3 +179,20 @@ fn a_faster_follower_merging_behind_the_ego_does_not_run_into_it() {
     assert_eq!(rows.len(), 1);
     assert!(rows[0]["collision"].is_null(), "{}", rows[0]);
 }
+
+#[test]
+fn the_safety_filter_stops_the_ego_short_of_a_standing_car() {
+    // DEU_Luckenwalde-1_1: car 339 stands in the ego's lane. The SCP's keep-out rows are soft,
+    // and the ego crept into its rear at 0.9 m/s (6.6 s) while every plan reported a regular
+    // status. The exact check of each plan's first seconds replaces the plans that touch it by
+    // braking along their path, and the ego stops short of it.
+    let dir = folder_of("standing", &["DEU_Luckenwalde-1_1_T-1.xml".to_string()]);
+    let out = dir.join("out");
+    let run = planner(&["replay", "--scenarios", &dir.display().to_string(), "--out", &out.display().to_string()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let rows = summary(&out);
+    let collision = rows[0]["collision"].as_str().unwrap_or("");
+    assert!(!collision.contains("ego into agent") && !collision.starts_with("339 "), "{}", rows[0]);
+    let steps = std::fs::read_to_string(out.join("DEU_Luckenwalde-1_1_T-1/steps.csv")).unwrap();
+    assert!(steps.contains("safety_filter"), "the filter acted");
+}

@@ -15,3 +15,4 @@ mod reference;
 mod replay;
 mod risk;
 mod risk_eval;
+mod safety;

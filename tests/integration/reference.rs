@@ -11,7 +11,8 @@ use crate::common::{path_str, root};
 
 /// The problem the dump describes entirely: the field of the planning instant for every step,
 /// no risk budget and no keep-out constraints (their penalties 0), every agent's risk in the cost, a grid that covers any plan,
-/// and the corridor on the footprint centre (the CasADi model's), at the default road penalty.
+/// and the corridor on the footprint centre (the CasADi model's), at the default road penalty;
+/// and no safety filter, which replaces plans after the optimisation and is no part of the problem.
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
@@ -24,6 +25,7 @@ risk_slack_quadratic = 0.0
 collision_slack_linear = 0.0
 collision_slack_quadratic = 0.0
 follower_risk_weight = 1.0
+safety_horizon = 0.0
 "#;
 
 #[test]

@@ -3,7 +3,7 @@
 //! reports; the output files.
 
 use planner::config::Config;
-use planner::sim::contact::{overlaps, Box2};
+use planner::contact::{overlaps, Box2};
 use planner::geometry::v2;
 use planner::plan::SpeedTarget;
 use planner::scene::{Agent, AgentClass, AgentState, Track};

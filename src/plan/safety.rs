@@ -1,0 +1,120 @@
+//! The checked safety filter. The SCP keeps out of the predicted agents with soft, linearised
+//! rows on covering circles, so a plan can run into an agent where the linearisation is poor or
+//! the other terms outweigh the penalty (a standing car the ego creeps into, a lane change into
+//! a car passing beside it). Before a plan is applied, its first `safety_horizon` seconds are
+//! tested exactly: the ego's footprint box at each plan step against the box of every likely
+//! predicted mode of each agent (grown by `safety_margin`), with parry2d. Followers are left out:
+//! predicted at their own speed they drive through an ego that brakes, and braking is what the
+//! alternatives do. A plan that touches an agent is replaced by the checked alternative that
+//! touches latest, the gentlest first among equals (one that touches nothing within the
+//! horizon ends the search): the previous plan shifted, braking gently along the plan's own path,
+//! braking along the route, braking hard along the plan's path, speeding up along it (to clear
+//! crossing traffic rather than stop in its path). If none touches later than the plan, the plan
+//! stays, and says so.
+
+use super::guess::SpeedTarget;
+use super::model::{to_state, Input, State, V, YAW};
+use super::problem::Problem;
+use super::scp::{Plan, PlanStatus};
+use crate::contact::{overlaps, Box2};
+
+/// Where a trajectory first touches a predicted agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Contact {
+    /// The plan step (1 ..= N).
+    pub step: usize,
+    /// The agent (scenario index).
+    pub agent: usize,
+}
+
+impl Problem<'_> {
+    /// The first step after the start, within `safety_horizon`, at which the footprint of
+    /// `xs[k]` overlaps the grown box of a predicted agent that is not a follower.
+    pub fn first_contact(&self, xs: &[State]) -> Option<Contact> {
+        let (p, fp) = (self.params, self.footprint);
+        let last = ((p.safety_horizon / p.dt) + 1e-9).floor() as usize;
+        let grow = 2.0 * p.safety_margin;
+        let ego_reach = 0.5 * fp.length.hypot(fp.width);
+        for (k, x) in xs.iter().enumerate().take(last + 1).skip(1) {
+            let Some(boxes) = self.obstacles.boxes.get(k) else { break };
+            let ego = Box2 { c: fp.center(x[0], x[1], x[YAW]), yaw: x[YAW], length: fp.length, width: fp.width };
+            for (agent, b) in boxes {
+                let b = Box2 { length: b.length + grow, width: b.width + grow, ..*b };
+                if (b.c - ego.c).norm() > ego_reach + 0.5 * b.length.hypot(b.width) {
+                    continue;
+                }
+                if self.followers.binary_search(agent).is_err() && overlaps(&ego, &b) {
+                    return Some(Contact { step: k, agent: *agent });
+                }
+            }
+        }
+        None
+    }
+
+    /// The plan's steering rates with a constant acceleration `accel` (negative: braking), between
+    /// a standstill and the top speed.
+    fn along_path(&self, inputs: &[Input], accel: f64) -> Vec<Input> {
+        let dt = self.params.dt;
+        let top = self.vehicle.max_speed;
+        let mut x = self.x0;
+        inputs
+            .iter()
+            .map(|u| {
+                let u = Input::new(accel.min(((top - x[V]) / dt).max(0.0)).max(-x[V] / dt), u[1]);
+                x = self.model.step(&x, &u, dt);
+                u
+            })
+            .collect()
+    }
+}
+
+/// `plan` if it touches no predicted agent within the safety horizon; otherwise the checked
+/// alternative that touches latest (see the module), `warm` being the previous plan shifted.
+pub fn checked(problem: &Problem<'_>, plan: Plan, warm: Option<&[Input]>) -> Plan {
+    let p = problem.params;
+    if p.safety_horizon <= 0.0 {
+        return plan;
+    }
+    let xs: Vec<State> = plan.states.iter().map(to_state).collect();
+    let Some(hit) = problem.first_contact(&xs) else { return plan };
+    let inputs = plan.model_inputs();
+    let v = problem.vehicle;
+    let mut candidates: Vec<(&str, Vec<Input>)> = Vec::new();
+    if let Some(w) = warm.filter(|w| w.len() == problem.n()) {
+        candidates.push(("the previous plan", w.to_vec()));
+    }
+    candidates.push(("braking gently along the plan's path", problem.along_path(&inputs, -v.comfort_decel)));
+    candidates.push(("braking along the route", problem.follow_route(SpeedTarget::Brake)));
+    candidates.push(("braking hard along the plan's path", problem.along_path(&inputs, v.min_accel)));
+    candidates.push(("speeding up along the plan's path", problem.along_path(&inputs, v.max_accel)));
+    let rank = |c: Option<Contact>| c.map_or(usize::MAX, |c| c.step);
+    let mut best: Option<(usize, &str, Vec<Input>)> = None;
+    for (name, us) in candidates {
+        let xs = problem.model.rollout(&problem.x0, &us, p.dt);
+        let r = rank(problem.first_contact(&xs));
+        if best.as_ref().is_none_or(|b| r > b.0) {
+            best = Some((r, name, us));
+        }
+        if r == usize::MAX {
+            break;
+        }
+    }
+    let when = hit.step as f64 * p.dt;
+    let id = problem.field.agents.iter().find(|a| a.agent == hit.agent).map_or(hit.agent.to_string(), |a| a.id.clone());
+    let mut plan = plan;
+    match best {
+        Some((r, name, us)) if r > hit.step => {
+            let t = problem.evaluate(us);
+            let mut notes = std::mem::take(&mut plan.notes);
+            notes.push(format!("safety filter: the plan touched agent {id} at {when:.1} s; replaced by {name}"));
+            let stats = (plan.iterations, plan.qp_solves, plan.qp_failures);
+            let mut out = Plan::of(&t, PlanStatus::SafetyFilter, stats, notes);
+            (out.ipm_iterations, out.solve_ms, out.qp_ms) = (plan.ipm_iterations, plan.solve_ms, plan.qp_ms);
+            out
+        }
+        _ => {
+            plan.notes.push(format!("safety filter: the plan touches agent {id} at {when:.1} s; no alternative later"));
+            plan
+        }
+    }
+}

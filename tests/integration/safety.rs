@@ -1,0 +1,65 @@
+//! The checked safety filter: a plan that runs into a standing truck is replaced by a checked
+//! alternative that does not touch it within the safety horizon; a plan that touches nothing is
+//! kept as it is; a follower closing in from behind is not the ego's to avoid.
+
+use planner::config::Config;
+use planner::geometry::v2;
+use planner::plan::model::{to_state, Input, State};
+use planner::plan::safety::checked;
+use planner::plan::{Plan, PlanStatus};
+use planner::scene::{AgentState, Track};
+
+use crate::common::{scenario, Planning};
+
+/// The multi-lane scenario with its truck at (`x`, ego lane) at `v` m/s (standing: one state).
+fn with_truck(x: f64, v: f64) -> Planning {
+    let mut sc = scenario("multi_lane");
+    let truck = sc.agents.iter_mut().find(|a| a.id == "truck").unwrap();
+    let s = AgentState { t: 0.0, pos: v2(x, -5.25), yaw: 0.0, v, vel: v2(v, 0.0), acc: 0.0 };
+    let states = if v == 0.0 { vec![s] } else { vec![s, AgentState { t: 8.0, pos: v2(x + 8.0 * v, -5.25), ..s }] };
+    truck.track = Track { states };
+    Planning::of(sc, Config::default())
+}
+
+/// The ego's states of a plan.
+fn states(p: &Plan) -> Vec<State> {
+    p.states.iter().map(to_state).collect()
+}
+
+#[test]
+fn a_plan_into_a_standing_truck_is_replaced_by_a_checked_alternative() {
+    let s = with_truck(30.0, 0.0);
+    let snap = s.snapshot();
+    let problem = s.planner.problem(&snap);
+    // Straight on at 13 m/s: the truck's rear is 24 m ahead of the ego's rear axle.
+    let straight = s.planner.score(&snap, &vec![Input::zeros(); problem.n()]).plan;
+    let hit = problem.first_contact(&states(&straight)).expect("straight on touches the truck");
+    assert!((10..=20).contains(&hit.step), "within 1 to 2 s: {hit:?}");
+    let out = checked(&problem, straight, None);
+    assert_eq!(out.status, PlanStatus::SafetyFilter, "{:?}", out.notes);
+    assert_eq!(problem.first_contact(&states(&out)), None, "{:?}", out.notes);
+    assert!(out.notes.iter().any(|n| n.contains("agent truck") && n.contains("braking")), "{:?}", out.notes);
+    assert!(out.inputs.iter().all(|u| u[0] <= 0.0), "the alternative brakes");
+}
+
+#[test]
+fn a_plan_that_touches_nothing_is_kept_and_followers_are_not_checked() {
+    for (x, v) in [(80.0, 0.0), (-9.0, 20.0)] {
+        let s = with_truck(x, v);
+        let snap = s.snapshot();
+        let problem = s.planner.problem(&snap);
+        let straight = s.planner.score(&snap, &vec![Input::zeros(); problem.n()]).plan;
+        assert_eq!(problem.first_contact(&states(&straight)), None, "truck at {x}");
+        assert_eq!(checked(&problem, straight.clone(), None), straight, "truck at {x}");
+    }
+    // The truck closing in from behind at 20 m/s reaches the ego within the horizon: it is a
+    // follower, which the check leaves out.
+    let s = with_truck(-9.0, 20.0);
+    let snap = s.snapshot();
+    let problem = s.planner.problem(&snap);
+    assert!(problem.followers.iter().any(|&a| s.scenario.agents[a].id == "truck"));
+    let mut off = s.planner.problem(&snap);
+    off.followers.clear();
+    let straight = s.planner.score(&snap, &vec![Input::zeros(); problem.n()]).plan;
+    assert!(off.first_contact(&states(&straight)).is_some(), "without the follower rule it would touch");
+}
