@@ -1,6 +1,6 @@
 //! The speed the planner aims for: the ego's desired speed (the speed limit, or what the scenario
-//! says), slower only to be inside the goal region when its time window opens, and within the
-//! goal's speed window on arrival.
+//! says), faster where no limit is set and that would miss a timed goal, slower only to be inside
+//! the goal region when its time window opens, and within the goal's speed window on arrival.
 
 use crate::scene::Ego;
 
@@ -15,9 +15,12 @@ pub const EXIT_MARGIN: f64 = 1.5;
 /// A goal that cannot be waited in is aimed at this long after its window opens (at most half
 /// the window) [s].
 const PASS_DELAY: f64 = 0.5;
+/// A goal's window end closer than this [s] is not hurried to any more.
+const LATE_SLACK: f64 = 0.5;
 
 /// The speed to drive at time `t` from station `s` along the reference: the speed limit in force
-/// there, else the desired speed (see [`Ego::cruise_at`]), but
+/// there, else the desired speed (see [`Ego::cruise_at`]) or, where no limit is set and that
+/// arrives too late, the speed that reaches a timed goal by its window's middle; but
 /// - before a goal's time window opens, no faster than reaches the goal region's far part (a
 ///   quarter of it, at least [`EXIT_MARGIN`], before its exit) when the window opens, down to a
 ///   stop there: the ego is inside the region when the window opens, however long the wait;
@@ -31,6 +34,13 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
     let remaining = station - s;
     let mut v = desired;
     if let Some([t0, t1]) = goal.time {
+        // Where no speed limit is set the desired speed is a guess (the initial speed, or the
+        // importer's default); a goal it reaches only after the window is driven to at the speed
+        // that arrives by the window's middle (or, past that, by its end).
+        let by = if 0.5 * (t0 + t1) > t + LATE_SLACK { 0.5 * (t0 + t1) } else { t1 };
+        if ego.speed_limit_at(s).is_none() && remaining > 0.0 && by > t + LATE_SLACK {
+            v = v.max(remaining / (by - t));
+        }
         // A goal whose speed window excludes stopping cannot be waited in: its middle is aimed
         // at a little into the window, so that a small region is passed while the window is open.
         let pass_speed = goal.speed.map(|[lo, _]| lo).filter(|&lo| lo > MIN_GOAL_SPEED);

@@ -196,6 +196,22 @@ fn goal_regions_take_polygons_lanes_and_windows() {
     assert!(exit > station + 10.0, "{station} {exit}");
     let target = |t: f64, at: f64| planner::plan::speed::speed_target(&s.ego, t, at);
     assert!(target(0.0, 0.0) > 0.0 && target(0.0, 0.0) <= 10.0);
+    // A goal 90 m ahead open from 4 to 5 s: at the desired 10 m/s the ego would arrive after
+    // it. No speed limit is set, so the target is the speed that arrives by the window's middle;
+    // under a speed limit the limit holds.
+    let far =
+        "desired_speed = 10.0\ngoal = { polygons = [[[90.0, -1.0], [95.0, -1.0], [95.0, 1.0]]], time = [4.0, 5.0] }";
+    let far = GOOD.replacen("desired_speed = 10.0", far, 1);
+    let s = scenario::parse("far.toml", &far).unwrap_or_else(|e| panic!("{e}"));
+    let station = s.ego.goal_station.unwrap();
+    assert!(station > 85.0, "{station}");
+    let v = planner::plan::speed::speed_target(&s.ego, 0.0, 0.0);
+    assert!((v - station / 4.5).abs() < 1e-9, "{v} against {}", station / 4.5);
+    let v = planner::plan::speed::speed_target(&s.ego, 1.0, 40.0);
+    assert!((v - (station - 40.0) / 3.5).abs() < 1e-9, "{v}");
+    let limited = scenario::parse("far.toml", &far.replacen("width = 3.5", "width = 3.5\nspeed_limit = 10.0", 1))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(planner::plan::speed::speed_target(&limited.ego, 0.0, 0.0), 10.0);
     assert_eq!(target(3.0, exit - 0.5), 0.0, "waits inside the region");
     assert!(target(4.5, exit - 0.5) > 0.0, "the window is open");
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { lanes = [\"a\"], time = [5.0, 4.0] }");
