@@ -119,11 +119,11 @@ fn a_stratified_corpus_subset_runs_and_passes_the_reference_checks() {
             failed.push(format!("{}: {checks}", r["scenario"]));
         }
     }
-    // The measured floor (24 of 28 accepted by the checker since the corridor holds the corners
-    // and closes where the road ends; 22 before; the rest leave the road boundary or collide, see
-    // the README): a change that loses one fails here.
+    // The measured floor (26 of 28 accepted by the checker, measured at 5576bb2 and since; 24
+    // when the corridor first held the corners and closed where the road ends, 22 before; the two left, C-DEU_AachenBendplatz-1_141760 and CHN_Sha-4_5, are
+    // run into by recorded vehicles, see the README): a change that loses one fails here.
     assert!(
-        failed.len() <= 4,
+        failed.len() <= 2,
         "{} of {} rejected by the reference checker:\n{}",
         failed.len(),
         rows.len(),
