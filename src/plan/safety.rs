@@ -70,7 +70,7 @@ impl Problem<'_> {
 
 /// `plan` if it touches no predicted agent within the safety horizon; otherwise the checked
 /// alternative that touches latest (see the module), `warm` being the previous plan shifted.
-pub fn checked(problem: &Problem<'_>, plan: Plan, warm: Option<&[Input]>) -> Plan {
+pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) -> Plan {
     let p = problem.params;
     if p.safety_horizon <= 0.0 {
         return plan;
@@ -101,7 +101,6 @@ pub fn checked(problem: &Problem<'_>, plan: Plan, warm: Option<&[Input]>) -> Pla
     }
     let when = hit.step as f64 * p.dt;
     let id = problem.field.agents.iter().find(|a| a.agent == hit.agent).map_or(hit.agent.to_string(), |a| a.id.clone());
-    let mut plan = plan;
     match best {
         Some((r, name, us)) if r > hit.step => {
             let t = problem.evaluate(us);

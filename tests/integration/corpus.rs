@@ -164,6 +164,18 @@ fn shards_merge_to_the_single_run() {
     assert_eq!(r.status.code(), Some(2));
 }
 
+/// Replays the corpus file `file` alone (in a folder named by `tag`): its output folder and
+/// its one summary row.
+fn replay_one(tag: &str, file: &str) -> (PathBuf, Vec<serde_json::Value>) {
+    let dir = folder_of(tag, &[file.to_string()]);
+    let out = dir.join("out");
+    let run = planner(&["replay", "--scenarios", &dir.display().to_string(), "--out", &out.display().to_string()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let rows = summary(&out);
+    assert_eq!(rows.len(), 1);
+    (out, rows)
+}
+
 #[test]
 fn a_faster_follower_merging_behind_the_ego_does_not_run_into_it() {
     // ZAM_Tutorial-1_2: a car in the left lane behind the ego, blocked by a parked car, merges
@@ -171,12 +183,7 @@ fn a_faster_follower_merging_behind_the_ego_does_not_run_into_it() {
     // in front of it the cheapest plan, and the recorded car ran into the ego at 2.4 s. With
     // followers out of the cost and the budget, and kept out of only where they are not
     // predicted ahead of the ego (`plan.follower_risk_weight`), the ego keeps clear.
-    let dir = folder_of("follower", &["ZAM_Tutorial-1_2_T-1.xml".to_string()]);
-    let out = dir.join("out");
-    let run = planner(&["replay", "--scenarios", &dir.display().to_string(), "--out", &out.display().to_string()]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let rows = summary(&out);
-    assert_eq!(rows.len(), 1);
+    let (_, rows) = replay_one("follower", "ZAM_Tutorial-1_2_T-1.xml");
     assert!(rows[0]["collision"].is_null(), "{}", rows[0]);
 }
 
@@ -186,11 +193,7 @@ fn the_safety_filter_stops_the_ego_short_of_a_standing_car() {
     // and the ego crept into its rear at 0.9 m/s (6.6 s) while every plan reported a regular
     // status. The exact check of each plan's first seconds replaces the plans that touch it by
     // braking along their path, and the ego stops short of it.
-    let dir = folder_of("standing", &["DEU_Luckenwalde-1_1_T-1.xml".to_string()]);
-    let out = dir.join("out");
-    let run = planner(&["replay", "--scenarios", &dir.display().to_string(), "--out", &out.display().to_string()]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let rows = summary(&out);
+    let (out, rows) = replay_one("standing", "DEU_Luckenwalde-1_1_T-1.xml");
     let collision = rows[0]["collision"].as_str().unwrap_or("");
     assert!(!collision.contains("ego into agent") && !collision.starts_with("339 "), "{}", rows[0]);
     let steps = std::fs::read_to_string(out.join("DEU_Luckenwalde-1_1_T-1/steps.csv")).unwrap();

@@ -133,8 +133,13 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
             }
         } else {
             let class = class.unwrap_or(AgentClass::Car);
-            // An occupancy set's states are already boxes covering each occupancy.
-            let (length, width, offset, rot) = match occupancy_extent(x, o)? {
+            // An occupancy set's states are already boxes covering each occupancy; the agent's
+            // box covers them all.
+            let occupancy = match x.child(o, "occupancySet") {
+                Some(occ) => occupancies(x, occ, k_ref, dt)?,
+                None => Vec::new(),
+            };
+            let (length, width, offset, rot) = match covering(&occupancy) {
                 Some((l, w)) => (l, w, [0.0, 0.0], 0.0),
                 None => local_box(&shapes),
             };
@@ -156,8 +161,8 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
                     for s in x.children(traj, "state") {
                         track.push((x.time_step(s)?, state(x, s, k_ref, dt)?));
                     }
-                } else if let Some(occ) = x.child(o, "occupancySet") {
-                    track.extend(occupancies(x, occ, k_ref, dt)?);
+                } else {
+                    track.extend(occupancy);
                 }
             }
             // Increasing time steps; a repeated or earlier one is dropped with a note.
@@ -382,16 +387,11 @@ fn principal_box(pts: &[Vec2]) -> (Vec2, f64, [f64; 2]) {
 }
 
 /// The size of the box covering every occupancy of a set (the largest extent along and across
-/// each occupancy's principal axis); each state also carries its own occupancy's box.
-fn occupancy_extent(x: &Xml, o: Node) -> Res<Option<(f64, f64)>> {
-    let Some(occ) = x.child(o, "occupancySet") else { return Ok(None) };
-    let (mut l, mut w) = (0.0f64, 0.0f64);
-    for oc in x.children(occ, "occupancy") {
-        let pts: Vec<Vec2> = shapes(x, x.req(oc, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
-        let [a, b] = principal_box(&pts).2;
-        (l, w) = (l.max(a), w.max(b));
-    }
-    Ok((l > 0.0).then_some((l, w.max(0.1))))
+/// each occupancy's principal axis); None for none.
+fn covering(occupancy: &[(i64, RawState)]) -> Option<(f64, f64)> {
+    let size = |f: fn(&RawState) -> Option<f64>| occupancy.iter().filter_map(|(_, s)| f(s)).fold(0.0, f64::max);
+    let (l, w) = (size(|s| s.length), size(|s| s.width));
+    (l > 0.0).then_some((l, w))
 }
 
 #[cfg(test)]
