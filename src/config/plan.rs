@@ -90,7 +90,12 @@ pub struct PlanParams {
     /// Clearance kept between the ego's covering circles and the predicted agents' [m]. Default 0.3.
     pub collision_margin: f64,
     /// Agent modes at least this likely are kept out of (each agent's most likely mode always) [-].
-    /// Default 0.2.
+    /// Default 0.3 (above the 0.2 prior of the predictor's braking and accelerating speed
+    /// profiles, so that the keep-out holds each likely path at the agent's own speed and the
+    /// field alone weighs the speed alternatives; at 0.2 the keep-out of a lead car's braking
+    /// profile and of an overtaking car's accelerating one made the ego brake hard. On the 126
+    /// corpus files: checker 107 -> 109, goals 101 -> 105 of 157, collisions in 14 -> 10 files,
+    /// braking below -4 m/s^2 in 896 -> 846 steps; 0.5 gave the same).
     pub collision_min_probability: f64,
     /// Linear penalty on intruding into a predicted agent [per m] (this and the quadratic one
     /// both 0 switch the keep-out constraints off). Default 2e4.
@@ -207,7 +212,7 @@ impl Default for PlanParams {
             risk_budget: 60.0,
             follower_risk_weight: 0.0,
             collision_margin: 0.3,
-            collision_min_probability: 0.2,
+            collision_min_probability: 0.3,
             collision_slack_linear: 2e4,
             collision_slack_quadratic: 2e4,
             risk_slack_linear: 20.0,

@@ -63,3 +63,32 @@ fn a_plan_that_touches_nothing_is_kept_and_followers_are_not_checked() {
     let straight = s.planner.score(&snap, &vec![Input::zeros(); problem.n()]).plan;
     assert!(off.first_contact(&states(&straight)).is_some(), "without the follower rule it would touch");
 }
+
+#[test]
+fn the_keep_out_covers_each_agents_likely_paths_at_their_own_speed_not_the_speed_alternatives() {
+    // The truck driving at 8 m/s in the ego's lane: its predictor gives each path hypothesis a
+    // keep / brake / accelerate speed profile (priors 0.6 / 0.2 / 0.2).
+    let s = with_truck(40.0, 8.0);
+    let truck = s.scenario.agents.iter().position(|a| a.id == "truck").unwrap();
+    let pr = s.perception.predictions.iter().find(|p| p.agent == truck).unwrap();
+    let probs: Vec<f64> = pr.modes.iter().map(|m| m.probability).collect();
+    assert!(probs.iter().any(|&p| (0.15..0.3).contains(&p)), "speed alternatives: {probs:?}");
+    let boxes = |cfg: &Config| {
+        let p = &cfg.plan;
+        let obs = planner::plan::obstacles::Obstacles::from_predictions(
+            &s.scenario.agents,
+            &s.perception.predictions,
+            p.steps,
+            p.dt,
+            p.collision_min_probability,
+        );
+        obs.boxes[20].iter().filter(|(a, _)| *a == truck).count()
+    };
+    let cfg = Config::default();
+    let likely = pr.modes.iter().filter(|m| m.probability >= cfg.plan.collision_min_probability).count().max(1);
+    assert_eq!(boxes(&cfg), likely, "{probs:?}");
+    // With the threshold at the speed alternatives' prior, their boxes are kept out of too.
+    let mut all = cfg.clone();
+    all.plan.collision_min_probability = 0.15;
+    assert!(boxes(&all) > boxes(&cfg), "{probs:?}");
+}
