@@ -36,6 +36,13 @@ pub struct Row {
     /// The main ego's progress along its route [m].
     pub progress: f64,
     pub comfort_violations: usize,
+    /// Steps of every ego braking below the comfort limit (nuPlan's -4.05 m/s^2), and those of
+    /// them with an agent ahead that braking at that limit could not have kept clear of
+    /// (`report.json` `hard_braking` lists each step).
+    #[serde(default)]
+    pub hard_braking: usize,
+    #[serde(default)]
+    pub hard_braking_unavoidable: usize,
     pub fallbacks: usize,
     /// The reference checker's verdicts on the solution file (with `--check-with`).
     pub checks: Option<Value>,
@@ -61,6 +68,11 @@ impl Row {
             offroad_time: reports.iter().map(|r| r.offroad_time).fold(0.0, f64::max),
             progress: reports.first().map_or(0.0, |r| r.progress),
             comfort_violations: reports.iter().map(|r| r.comfort.violating_steps).sum(),
+            hard_braking: reports.iter().map(|r| r.hard_braking.len()).sum(),
+            hard_braking_unavoidable: reports
+                .iter()
+                .map(|r| r.hard_braking.iter().filter(|h| h.unavoidable).count())
+                .sum(),
             fallbacks: reports.iter().map(|r| r.fallbacks).sum(),
             checks: None,
         }
@@ -79,6 +91,8 @@ impl Row {
             offroad_time: 0.0,
             progress: 0.0,
             comfort_violations: 0,
+            hard_braking: 0,
+            hard_braking_unavoidable: 0,
             fallbacks: 0,
             checks: None,
         }
@@ -240,7 +254,8 @@ pub fn table(rows: &[Row]) -> String {
     let ran: Vec<&Row> = rows.iter().filter(|r| r.error.is_none()).collect();
     let checked: Vec<bool> = ran.iter().filter_map(|r| r.check_passed()).collect();
     s.push_str(&format!(
-        "\nran {}/{} scenarios; goals reached {}/{}; {} with a collision; {} off the road; checker passed {}/{}\n",
+        "\nran {}/{} scenarios; goals reached {}/{}; {} with a collision; {} off the road; checker passed {}/{}; \
+         braking below -4.05 m/s^2 in {} steps ({} with a collision ahead otherwise)\n",
         ran.len(),
         rows.len(),
         ran.iter().map(|r| r.goals_reached).sum::<usize>(),
@@ -248,7 +263,9 @@ pub fn table(rows: &[Row]) -> String {
         ran.iter().filter(|r| r.collision.is_some()).count(),
         ran.iter().filter(|r| r.offroad_time > 0.0).count(),
         checked.iter().filter(|&&p| p).count(),
-        checked.len()
+        checked.len(),
+        ran.iter().map(|r| r.hard_braking).sum::<usize>(),
+        ran.iter().map(|r| r.hard_braking_unavoidable).sum::<usize>()
     ));
     s
 }

@@ -75,6 +75,31 @@ pub struct MinDistance {
     pub t: f64,
 }
 
+/// A step that braked harder than the comfort limit (`LON_ACCEL.0`), with what lay ahead.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HardBrake {
+    pub t: f64,
+    pub accel: f64,
+    /// The status of the plan in force (`safety_filter`: the checked filter replaced it).
+    pub status: Option<PlanStatus>,
+    /// The agent ahead the ego would touch first at constant velocities (within 5 s).
+    pub threat: Option<Threat>,
+    /// Whether braking at the comfort limit could not have kept clear of it: the deceleration
+    /// the threat needs exceeds `-LON_ACCEL.0`.
+    pub unavoidable: bool,
+}
+
+/// An agent ahead on a collision course at constant velocities.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Threat {
+    pub agent: String,
+    /// Time to collision [s].
+    pub ttc: f64,
+    /// The deceleration that stops the closing within the gap, gap / (2 ttc^2) at a constant
+    /// closing speed [m/s^2] (None: touching already).
+    pub required_decel: Option<f64>,
+}
+
 /// Max |x|, RMS and the count of steps beyond the threshold of one comfort signal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Signal {
@@ -128,6 +153,8 @@ pub struct Report {
     /// Whether and when the goal region was reached (None: the scenario has no goal).
     pub goal: Option<GoalResult>,
     pub comfort: Comfort,
+    /// Every step below the comfort limit of braking, and whether a collision forced it.
+    pub hard_braking: Vec<HardBrake>,
     /// Integrated footprint risk of the whole field and of the agents' part [risk s].
     pub integrated_risk: f64,
     pub integrated_agent_risk: f64,
@@ -275,7 +302,11 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
     let (mut lon, mut lat, mut jerk, mut yaw_rate) = (vec![], vec![], vec![], vec![]);
     let mut violating_steps = 0;
     let mut prev_accel = None;
+    let mut hard_braking = Vec::new();
+    let mut status = None;
     for (k, s) in trace.steps.iter().enumerate() {
+        status = s.plan_status.or(status);
+        let mut threat: Option<Threat> = None;
         let (pose, v, steer) = (s.state.pose, s.state.v, s.state.steer);
         let eb = ego_box(body, &pose);
         let companions: Vec<Option<AgentState>> = trace.companions.iter().map(|a| a.track.state_at(s.t)).collect();
@@ -300,6 +331,11 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
             let vel = state.map_or(Vec2::zeros(), |a| a.vel);
             if let Some(ttc) = contact::time_to_collision(&eb, heading(pose.yaw) * v, &b, vel, 5.0, 0.1) {
                 min_ttc = Some(min_ttc.map_or(ttc, |m: f64| m.min(ttc)));
+                let ahead = (b.c - eb.c).dot(&heading(pose.yaw)) > 0.0;
+                if ahead && threat.as_ref().is_none_or(|t| ttc < t.ttc) {
+                    let required_decel = (ttc > 0.0).then(|| d / (2.0 * ttc * ttc));
+                    threat = Some(Threat { agent: agent.id.clone(), ttc, required_decel });
+                }
             }
         }
         if !scenario.map.is_empty() && pose.corners(body).iter().any(|c| !scenario.map.is_drivable(*c)) {
@@ -315,6 +351,10 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
                 || yr.abs() > YAW_RATE
                 || j.abs() > LON_JERK;
             violating_steps += bad as usize;
+            if s.accel < LON_ACCEL.0 {
+                let unavoidable = threat.as_ref().is_some_and(|t| t.required_decel.is_none_or(|a| a > -LON_ACCEL.0));
+                hard_braking.push(HardBrake { t: s.t, accel: s.accel, status, threat: threat.take(), unavoidable });
+            }
             lon.push(s.accel);
             lat.push(v * yr);
             jerk.push(j);
@@ -347,6 +387,7 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
             yaw_rate: signal(&yaw_rate, |a| a.abs() <= YAW_RATE),
             violating_steps,
         },
+        hard_braking,
         integrated_risk: trace.steps.iter().take(trace.steps.len().max(1) - 1).map(|s| s.risk * dt).sum(),
         integrated_agent_risk: trace.steps.iter().take(trace.steps.len().max(1) - 1).map(|s| s.agent_risk * dt).sum(),
         replans: replans.len(),

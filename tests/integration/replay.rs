@@ -39,6 +39,42 @@ fn the_ego_yields_to_the_cut_in() {
 }
 
 #[test]
+fn the_report_lists_every_step_braking_beyond_comfort_and_what_lay_ahead() {
+    let limit = planner::sim::metrics::LON_ACCEL.0;
+    // The cut-in: the ego brakes hard for the predicted merge while the cutter is not yet on a
+    // constant-velocity collision course (anticipation, not forced).
+    let (r, trace) = replay(&scenario("cut_in"), &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    let hard: Vec<f64> = trace.steps.iter().take(r.steps).filter(|s| s.accel < limit).map(|s| s.t).collect();
+    assert!(!hard.is_empty(), "the ego brakes hard for the cut-in");
+    assert_eq!(r.hard_braking.iter().map(|h| h.t).collect::<Vec<_>>(), hard);
+    assert!(r.hard_braking.iter().all(|h| h.accel < limit && h.status.is_some()), "{:?}", r.hard_braking);
+    assert!(r.hard_braking.iter().filter(|h| h.t < 1.0).all(|h| !h.unavoidable), "{:?}", r.hard_braking);
+    // Two cars standing side by side across both lanes 15 m ahead of the ego's front: braking at
+    // the comfort limit cannot stop short of them, so the hard braking for them is forced.
+    let mut sc = stopped_car_scenario();
+    let front = sc.ego.start.pose.centre(&sc.ego.body).x + sc.ego.body.length / 2.0;
+    let car = sc.agents[0].clone();
+    sc.agents = [0.0, 3.5]
+        .iter()
+        .enumerate()
+        .map(|(i, &y)| {
+            let s = AgentState { pos: v2(front + 15.0 + car.length / 2.0, y), ..car.track.states[0] };
+            Agent { id: format!("stopped {i}"), track: Track { states: vec![s] }, ..car.clone() }
+        })
+        .collect();
+    let (r, _) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    let forced: Vec<_> = r.hard_braking.iter().filter(|h| h.unavoidable).collect();
+    assert!(!forced.is_empty(), "{:?}", r.hard_braking);
+    for h in &forced {
+        let t = h.threat.as_ref().unwrap();
+        assert!(t.agent.starts_with("stopped") && t.ttc < 5.0 && t.required_decel.is_none_or(|a| a > -limit), "{h:?}");
+    }
+    // A run without hard braking lists none.
+    let (r, _) = replay(&scenario("multi_lane"), &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    assert!(r.hard_braking.is_empty(), "{:?}", r.hard_braking);
+}
+
+#[test]
 fn the_ego_yields_to_the_pedestrian() {
     let sc = scenario("pedestrian_crosswalk");
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
