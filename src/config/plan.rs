@@ -178,6 +178,14 @@ pub struct PlanParams {
     pub qp_gap_of_decrease: f64,
     /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
     pub fallback_decel: f64,
+    /// The optimiser brakes at most this hard [m/s^2]; harder braking, down to
+    /// `vehicle.min_accel`, is left to the checked safety filter, which brakes hard only where a
+    /// plan would touch an agent within `safety_horizon`; 0 = `vehicle.min_accel` binds. Default 0
+    /// (at 4 on the 126 corpus files: steps braking below -4.05 m/s^2 834 -> 22, 19 of them with
+    /// an agent ahead that needed it, but checker 109 -> 107 and collision files 10 -> 13, all
+    /// recorded agents into the ego; the same with `vehicle.max_speed` 20.001; with
+    /// `safety_horizon` 3 s: checker 106, 16 collision files).
+    pub max_planned_decel: f64,
     /// The checked safety filter's horizon [s]: a plan whose footprint box touches the box of a
     /// likely predicted mode of an agent that is not a follower within this time is replaced by
     /// the checked alternative that touches latest (see `plan::safety`); 0 = off. Default 2.0
@@ -242,6 +250,7 @@ impl Default for PlanParams {
             qp_gap_warm: 1e-5,
             qp_gap_of_decrease: 0.01,
             fallback_decel: 4.0,
+            max_planned_decel: 0.0,
             safety_horizon: 2.0,
             safety_margin: 0.1,
         }
@@ -323,6 +332,7 @@ impl PlanParams {
         c.within("qp_gap_warm", self.qp_gap_warm, 1e-12, 1e-1, "a duality gap tolerance")?;
         c.within("qp_gap_of_decrease", self.qp_gap_of_decrease, 0.0, 0.5, "a fraction of the predicted decrease")?;
         c.within("fallback_decel", self.fallback_decel, 0.1, 30.0, "a deceleration [m/s^2]")?;
+        c.within("max_planned_decel", self.max_planned_decel, 0.0, 30.0, "a deceleration [m/s^2] (0: the vehicle's)")?;
         c.within("safety_horizon", self.safety_horizon, 0.0, MAX_HORIZON, "a horizon [s]")?;
         c.within("safety_margin", self.safety_margin, 0.0, 5.0, "a margin [m]")
     }

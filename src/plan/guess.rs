@@ -32,6 +32,7 @@ impl Problem<'_> {
     /// the right), which pure pursuit joins over its look-ahead.
     pub fn follow_offset_route(&self, target: SpeedTarget, offset: f64) -> Vec<Input> {
         let (p, v) = (self.params, self.vehicle);
+        let min_accel = self.planned_min_accel();
         let mut x = self.x0;
         let mut travelled = 0.0;
         let mut us = Vec::with_capacity(self.n());
@@ -50,15 +51,15 @@ impl Problem<'_> {
             let w = ((steer_goal - x[4]) / p.dt).clamp(-v.max_steer_rate, v.max_steer_rate);
             let brake = |v_goal: f64| ((v_goal - x[V]) / p.dt).clamp(-p.fallback_decel, 0.0);
             let a = match target {
-                SpeedTarget::Desired => (v_ref - x[V]).clamp(v.min_accel, v.max_accel),
-                SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(v.min_accel, v.max_accel),
+                SpeedTarget::Desired => (v_ref - x[V]).clamp(min_accel, v.max_accel),
+                SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Brake => brake(0.0),
                 SpeedTarget::StopWithin(dist) => {
                     // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
                     let left = (dist - travelled).max(0.0);
-                    let b = (x[V] * x[V] / (2.0 * (dist - travelled).max(0.5))).clamp(0.5, -v.min_accel);
+                    let b = (x[V] * x[V] / (2.0 * (dist - travelled).max(0.5))).clamp(0.5, -min_accel);
                     let v_goal = (2.0 * b * left).sqrt().min(v_ref);
-                    ((v_goal - x[V]) / p.dt).clamp(v.min_accel, v.max_accel)
+                    ((v_goal - x[V]) / p.dt).clamp(min_accel, v.max_accel)
                 }
             };
             let u = Input::new(a, w);

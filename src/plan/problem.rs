@@ -180,6 +180,17 @@ impl Problem<'_> {
         [(cap, slope), limit, others].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
     }
 
+    /// The optimiser's lower bound on the acceleration: `vehicle.min_accel`, or no harder than
+    /// `max_planned_decel` where that is set (the safety filter may still brake to the limit).
+    pub fn planned_min_accel(&self) -> f64 {
+        let d = self.params.max_planned_decel;
+        if d > 0.0 {
+            self.vehicle.min_accel.max(-d)
+        } else {
+            self.vehicle.min_accel
+        }
+    }
+
     /// Data of state `x` at step `k`.
     pub fn step_data(&self, k: usize, x: &State) -> StepData {
         let p = self.params;

@@ -146,7 +146,7 @@ pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, curvatur
     // Inequalities: inputs within their limits and the trust region, then the terms' rows.
     for (k, u) in t.us.iter().enumerate() {
         for (j, lo, hi, r) in [
-            (0, veh.min_accel, veh.max_accel, trust.accel),
+            (0, problem.planned_min_accel(), veh.max_accel, trust.accel),
             (1, -veh.max_steer_rate, veh.max_steer_rate, trust.steer_rate),
         ] {
             let (mut l, mut h) = (lo.max(u[j] - r), hi.min(u[j] + r));

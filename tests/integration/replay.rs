@@ -51,17 +51,7 @@ fn the_report_lists_every_step_braking_beyond_comfort_and_what_lay_ahead() {
     assert!(r.hard_braking.iter().filter(|h| h.t < 1.0).all(|h| !h.unavoidable), "{:?}", r.hard_braking);
     // Two cars standing side by side across both lanes 15 m ahead of the ego's front: braking at
     // the comfort limit cannot stop short of them, so the hard braking for them is forced.
-    let mut sc = stopped_car_scenario();
-    let front = sc.ego.start.pose.centre(&sc.ego.body).x + sc.ego.body.length / 2.0;
-    let car = sc.agents[0].clone();
-    sc.agents = [0.0, 3.5]
-        .iter()
-        .enumerate()
-        .map(|(i, &y)| {
-            let s = AgentState { pos: v2(front + 15.0 + car.length / 2.0, y), ..car.track.states[0] };
-            Agent { id: format!("stopped {i}"), track: Track { states: vec![s] }, ..car.clone() }
-        })
-        .collect();
+    let sc = both_lanes_blocked();
     let (r, _) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     let forced: Vec<_> = r.hard_braking.iter().filter(|h| h.unavoidable).collect();
     assert!(!forced.is_empty(), "{:?}", r.hard_braking);
@@ -72,6 +62,30 @@ fn the_report_lists_every_step_braking_beyond_comfort_and_what_lay_ahead() {
     // A run without hard braking lists none.
     let (r, _) = replay(&scenario("multi_lane"), &Config::default(), &ReplayOptions::default(), "t").unwrap();
     assert!(r.hard_braking.is_empty(), "{:?}", r.hard_braking);
+}
+
+#[test]
+fn with_a_planned_deceleration_cap_only_the_safety_filter_brakes_beyond_it() {
+    let limit = planner::sim::metrics::LON_ACCEL.0;
+    let mut cfg = Config::default();
+    cfg.plan.max_planned_decel = 4.0;
+    // The pedestrian: braked for beyond the comfort limit by default, gently with the cap.
+    let sc = scenario("pedestrian_crosswalk");
+    let (r, _) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    assert!(!r.hard_braking.is_empty());
+    let (r, _) = replay(&sc, &cfg, &ReplayOptions::default(), "t").unwrap();
+    assert!(r.hard_braking.is_empty() && r.collision.is_none(), "{:?} {:?}", r.hard_braking, r.collision);
+    assert!(r.min_distance.value > 1.0, "{:?}", r.min_distance);
+    // Two cars standing across both lanes 15 m ahead: the filter still brakes hard for them.
+    let sc = both_lanes_blocked();
+    let (r, trace) = replay(&sc, &cfg, &ReplayOptions::default(), "t").unwrap();
+    assert!(r.collision.is_none(), "{:?}", r.collision);
+    assert!(trace.steps.iter().any(|s| s.accel < limit), "{:?}", r.hard_braking);
+    assert!(
+        r.hard_braking.iter().any(|h| h.status == Some(planner::plan::PlanStatus::SafetyFilter)),
+        "{:?}",
+        r.hard_braking
+    );
 }
 
 #[test]
@@ -87,6 +101,23 @@ fn the_ego_yields_to_the_pedestrian() {
     assert!(min_before < 6.0, "min speed before the crosswalk {min_before}");
     // It is still short of the crosswalk while the walker is in its lane (until about 3.2 s).
     assert!((0..trace.steps.len()).filter(|&k| trace.steps[k].t <= 3.2).all(|k| front(k) < 38.0));
+}
+
+/// The cut-in road with two cars standing side by side across both lanes, 15 m ahead of the
+/// ego's front: braking at the comfort limit cannot stop short of them.
+fn both_lanes_blocked() -> planner::scene::Scenario {
+    let mut sc = stopped_car_scenario();
+    let front = sc.ego.start.pose.centre(&sc.ego.body).x + sc.ego.body.length / 2.0;
+    let car = sc.agents[0].clone();
+    sc.agents = [0.0, 3.5]
+        .iter()
+        .enumerate()
+        .map(|(i, &y)| {
+            let s = AgentState { pos: v2(front + 15.0 + car.length / 2.0, y), ..car.track.states[0] };
+            Agent { id: format!("stopped {i}"), track: Track { states: vec![s] }, ..car.clone() }
+        })
+        .collect();
+    sc
 }
 
 /// The cut-in road with only a car standing in the ego lane 60 m ahead.
