@@ -306,9 +306,10 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
     let mut status = None;
     for (k, s) in trace.steps.iter().enumerate() {
         status = s.plan_status.or(status);
-        let mut threat: Option<Threat> = None;
+        // The agent ahead touched first at constant velocities: (time to collision, gap, agent).
+        let mut threat: Option<(f64, f64, &Agent)> = None;
         let (pose, v, steer) = (s.state.pose, s.state.v, s.state.steer);
-        let eb = ego_box(body, &pose);
+        let (eb, h) = (ego_box(body, &pose), heading(pose.yaw));
         let companions: Vec<Option<AgentState>> = trace.companions.iter().map(|a| a.track.state_at(s.t)).collect();
         let everyone = agent_boxes(&scenario.agents, &trace.agents[k])
             .into_iter()
@@ -325,16 +326,14 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
             }
             if collision.is_none() && contact::overlaps(&eb, &b) {
                 let at = ego.reference.project(eb.c);
-                let kind = CollisionKind::classify(k, eb.c, heading(pose.yaw) * v, b.c, at.d, v, ego.cruise_at(at.s));
+                let kind = CollisionKind::classify(k, eb.c, h * v, b.c, at.d, v, ego.cruise_at(at.s));
                 collision = Some(Collision { t: s.t, agent: agent.id.clone(), kind });
             }
             let vel = state.map_or(Vec2::zeros(), |a| a.vel);
-            if let Some(ttc) = contact::time_to_collision(&eb, heading(pose.yaw) * v, &b, vel, 5.0, 0.1) {
+            if let Some(ttc) = contact::time_to_collision(&eb, h * v, &b, vel, 5.0, 0.1) {
                 min_ttc = Some(min_ttc.map_or(ttc, |m: f64| m.min(ttc)));
-                let ahead = (b.c - eb.c).dot(&heading(pose.yaw)) > 0.0;
-                if ahead && threat.as_ref().is_none_or(|t| ttc < t.ttc) {
-                    let required_decel = (ttc > 0.0).then(|| d / (2.0 * ttc * ttc));
-                    threat = Some(Threat { agent: agent.id.clone(), ttc, required_decel });
+                if (b.c - eb.c).dot(&h) > 0.0 && threat.is_none_or(|t| ttc < t.0) {
+                    threat = Some((ttc, d, agent));
                 }
             }
         }
@@ -352,8 +351,13 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
                 || j.abs() > LON_JERK;
             violating_steps += bad as usize;
             if s.accel < LON_ACCEL.0 {
+                let threat = threat.map(|(ttc, gap, a)| Threat {
+                    agent: a.id.clone(),
+                    ttc,
+                    required_decel: (ttc > 0.0).then(|| gap / (2.0 * ttc * ttc)),
+                });
                 let unavoidable = threat.as_ref().is_some_and(|t| t.required_decel.is_none_or(|a| a > -LON_ACCEL.0));
-                hard_braking.push(HardBrake { t: s.t, accel: s.accel, status, threat: threat.take(), unavoidable });
+                hard_braking.push(HardBrake { t: s.t, accel: s.accel, status, threat, unavoidable });
             }
             lon.push(s.accel);
             lat.push(v * yr);
