@@ -76,6 +76,13 @@ pub enum McValue {
     /// (1 with `time`), times the time-to-conflict weight, times the mode probability. No mass:
     /// the field's shape, not its magnitude, so that actors of any relative speed compare.
     Depth,
+    /// The depth at the actor's box: along each mode, the Gaussian cross-section of the gap
+    /// between the actor's box (a car along its relative velocity when unknown) and the ego's
+    /// box grown by `score_margin`, in the MAF's width at that point of the path, times the
+    /// time-to-conflict weight and the mode probability; the largest over the path. The field's
+    /// width and time weighting with the actor's extent, read at the footprint's nearest point
+    /// exactly instead of at samples.
+    Gap,
 }
 
 /// Risk identification on scenarios with a map (`planner risk`) and on RiskBench.

@@ -17,9 +17,15 @@
 //! start disc, at least p_m exp(-z0^2 / 2), z0 the distance from the actor's current position in
 //! start widths. It lies in [0, 1] (1: the ego on the predicted path at its start) and leaves out
 //! the virtual mass and the path length, which grow with the relative speed.
+//! With `risk.mc_value = gap` the same cross-section and time weight are read at the actor's box
+//! instead of its centre: along each mode, the gap between the actor's box (a car along its
+//! relative velocity when unknown) and the ego's box grown by the margin, in the MAF's width
+//! `b s + k_v |v| + c` (clamped) at that point; the largest over the mode's points, exactly (no
+//! footprint samples).
 //! A VRU with a known class (recordings) is scored by its VRF instead.
 
 use crate::config::{Attenuation, Config, MafParams, McValue, RelativeMotion, VrfParams};
+use crate::contact::{distance, Box2};
 use crate::field::maf::{virtual_mass, ModeField};
 use crate::field::vrf::VrfField;
 use crate::geometry::{Aabb, Vec2};
@@ -28,7 +34,7 @@ use crate::predict::physics::{rollout, Model};
 use crate::predict::{Kinematics, Mode, ModePoint};
 use crate::scene::{AgentClass, AgentState};
 
-use super::boxes::CAR;
+use super::boxes::{actor_box, ego_box, CAR};
 use super::states::Observed;
 use super::tracks::Track;
 
@@ -52,6 +58,8 @@ pub struct McRisk {
     start_disc: bool,
     conflict_time: f64,
     value: McValue,
+    /// The ego box's growth for the gap score [m].
+    margin: f64,
 }
 
 /// One mode ready for footprint queries: its field (None when it does not move), its points,
@@ -95,6 +103,7 @@ impl McRisk {
             start_disc: cfg.risk.start_disc,
             conflict_time: cfg.risk.conflict_time,
             value: cfg.risk.mc_value,
+            margin: grow,
         }
     }
 
@@ -112,6 +121,9 @@ impl McRisk {
             };
             let f = VrfField::new(&st, class, &self.vrf);
             return self.footprint.samples.iter().map(|b| f.value(*b)).fold(0.0, f64::max);
+        }
+        if self.value == McValue::Gap {
+            return self.modes(tr).iter().map(|m| self.gap_depth(m, tr.vel, known)).sum();
         }
         let (m_v, t_factor) = (self.maf.mass.get(class), self.maf.type_factor.get(class));
         let built: Vec<Built> = self
@@ -131,7 +143,7 @@ impl McRisk {
         }
         let value = |m: &Built, b: Vec2| match self.value {
             McValue::Field => self.sample_value(m, b),
-            McValue::Depth => self.sample_depth(m, b),
+            McValue::Depth | McValue::Gap => self.sample_depth(m, b),
         };
         self.footprint.samples.iter().map(|b| built.iter().map(|m| value(m, *b)).sum::<f64>()).fold(0.0, f64::max)
     }
@@ -223,6 +235,36 @@ impl McRisk {
         m.probability * path.max(disc)
     }
 
+    /// The gap depth of one mode (see [`McValue::Gap`]): the largest over its points of
+    /// p_m exp(-g^2 / (2 sigma^2)) exp(-t / T), g the gap between the actor's box there and the
+    /// ego's box grown by the margin, sigma the MAF's width at that arc length and speed.
+    fn gap_depth(&self, m: &Mode, vel: Vec2, known: Option<&Observed>) -> f64 {
+        let ego = ego_box();
+        let mut best: f64 = 0.0;
+        let mut s = 0.0;
+        for (k, p) in m.points.iter().enumerate() {
+            if k > 0 {
+                s += (p.pos - m.points[k - 1].pos).norm();
+            }
+            let weight = if self.conflict_time > 0.0 { (-p.t / self.conflict_time).exp() } else { 1.0 };
+            if m.probability * weight <= best {
+                break; // the weight only falls from here
+            }
+            let sigma =
+                (self.maf.b * s + self.maf.k_v * p.v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max);
+            let actor = actor_box(p.pos, vel, known);
+            // The centres' distance less both half-diagonals bounds the gap from below: beyond the
+            // cutoff the box distance is not needed.
+            let reach = self.margin + self.maf.cutoff_sigmas * sigma + half_diagonal(&ego) + half_diagonal(&actor);
+            if p.pos.norm() > reach {
+                continue;
+            }
+            let gap = (distance(&ego, &actor) - self.margin).max(0.0);
+            best = best.max(m.probability * self.cross_section(gap * gap, sigma) * weight);
+        }
+        best
+    }
+
     /// The Gaussian cross-section at squared distance `d2`, truncated beyond `cutoff_sigmas`.
     fn cross_section(&self, d2: f64, sigma: f64) -> f64 {
         let x = 0.5 * d2 / (sigma * sigma);
@@ -232,6 +274,11 @@ impl McRisk {
             (-x).exp()
         }
     }
+}
+
+/// Half the diagonal of a box: no point of it lies farther from its centre [m].
+fn half_diagonal(b: &Box2) -> f64 {
+    0.5 * b.length.hypot(b.width)
 }
 
 /// The time and speed at which a mode reaches arc length `s` (linear between points).
@@ -305,6 +352,34 @@ mod tests {
         let p = McRisk::new(&cfg);
         let along = p.score(&track(v2(30.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
         assert!(late > 0.0 && late < 0.2 && along > 0.0 && along < 0.5, "{late} {along}");
+    }
+
+    #[test]
+    fn the_gap_score_reads_the_field_at_the_actors_box() {
+        let mut cfg = Config::default();
+        cfg.risk.mc_value = McValue::Gap;
+        cfg.risk.conflict_time = 0.5;
+        (cfg.field.maf.c, cfg.field.maf.k_v, cfg.field.maf.b, cfg.field.maf.sigma_max) = (1.0, 0.0, 0.0, 1.0);
+        let m = McRisk::new(&cfg);
+        let score = |pos: Vec2, vel: Vec2| m.score(&track(pos, vel), None, 0.0);
+        // A car beside the ego, its box touching the ego's: the ego lies at the field's ridge now.
+        assert!((score(v2(0.0, 1.8), v2(0.0, 0.0)) - 1.0).abs() < 1e-9);
+        // One metre between the boxes: exp(-1/2) with sigma 1 m.
+        assert!((score(v2(0.0, 2.8), v2(0.0, 0.0)) - (-0.5f64).exp()).abs() < 1e-9);
+        // The box, not the centre: a car 2.6 m ahead lengthwise (0.1 m between the boxes)
+        // outscores one 2.6 m to the side across (0.8 m between them).
+        let (ahead, beside) = (score(v2(4.6, 0.0), v2(0.0, 0.0)), score(v2(0.0, 2.6), v2(0.0, 0.0)));
+        assert!(ahead > beside, "{ahead} {beside}");
+        // Closing in: the box reaches the ego 1 s on, exp(-1 / 0.5 s) = 0.135; passing 6 m beside
+        // at the same speed scores the cross-section of its closest gap only (weighted by when).
+        let closing = score(v2(14.5, 0.0), v2(-10.0, 0.0));
+        assert!((closing - (-2.0f64).exp()).abs() < 0.02, "{closing}");
+        let passing = score(v2(14.5, 7.8), v2(-10.0, 0.0));
+        assert!(passing < 1e-6, "{passing}");
+        // The margin grows the ego box: a car 3 m from the ego's box touches a 3 m margin.
+        cfg.risk.score_margin = 3.0;
+        let g = McRisk::new(&cfg);
+        assert!((g.score(&track(v2(0.0, 4.8), v2(0.0, 0.0)), None, 0.0) - 1.0).abs() < 1e-9);
     }
 
     #[test]
