@@ -252,7 +252,20 @@ fn full_recording_format_is_read_into_the_ego_frame() {
     );
     let f2 = &sc.scores[&2];
     assert!(f2["501"] > 0.0 && f2["601"] > 0.0, "{f2:?}");
-    assert_eq!(f2["502"], 0.0, "{f2:?}");
+    // The truck driving away is damped to nothing by the frame's competition...
+    assert!(f2["502"] < 1e-6 * f2["501"], "{f2:?}");
+    // ... and without competition it still scores well below the oncoming car: its box lies
+    // 7 m to the side and opens, the car's closes in head-on.
+    let mut own = cfg.clone();
+    own.risk.frame_share = 0.0;
+    let sc = planner::risk::scores::score(
+        &s,
+        planner::risk::method::Method::McRisk,
+        planner::risk::method::Ablation::None,
+        &own,
+    );
+    let f2 = &sc.scores[&2];
+    assert!(f2["502"] < 0.5 * f2["501"], "{f2:?}");
     assert_eq!(sc.single_observation, 0, "the recording gives velocities from the first frame");
 }
 
