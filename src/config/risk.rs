@@ -122,6 +122,10 @@ pub struct RiskParams {
     /// MC-Risk on RiskBench: time-to-conflict weighting, each footprint sample's field times
     /// exp(-t / this), t the time the mode reaches the sample's foot point; 0 = off [s]. Default 0.
     pub conflict_time: f64,
+    /// MC-Risk on RiskBench with the gap score: time to contact, the score times
+    /// exp(-t_c / this), t_c the first time the mode's box touches the ego's (ungrown) box, the
+    /// prediction horizon when it never does; 0 = off [s]. Default 0.
+    pub contact_time: f64,
     /// MC-Risk on RiskBench: what the score reads from the field. Default field.
     pub mc_value: McValue,
     /// Score memory [s]: an actor's score is at least its previous score decayed by
@@ -174,6 +178,7 @@ impl Default for RiskParams {
             attenuation: Attenuation::Path,
             start_disc: false,
             conflict_time: 0.0,
+            contact_time: 0.0,
             mc_value: McValue::Field,
             hold_time: 0.0,
             frame_share: 0.0,
@@ -201,6 +206,7 @@ impl RiskParams {
         c.within("velocity_window", self.velocity_window, 1e-3, 10.0, "a window [s]")?;
         c.within("motion_window", self.motion_window, 1e-3, 10.0, "a window [s]")?;
         c.within("conflict_time", self.conflict_time, 0.0, 1e3, "a time [s] (0 = off)")?;
+        c.within("contact_time", self.contact_time, 0.0, 1e3, "a time [s] (0 = off)")?;
         c.within("hold_time", self.hold_time, 0.0, 60.0, "a time [s] (0 = no score memory)")?;
         c.within("frame_share", self.frame_share, 0.0, 100.0, "an exponent (0 = off)")?;
         c.within("kalman_frame_share", self.kalman_frame_share, 0.0, 100.0, "an exponent (0 = off)")?;

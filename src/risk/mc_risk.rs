@@ -21,7 +21,8 @@
 //! instead of its centre: along each mode, the gap between the actor's box (a car along its
 //! relative velocity when unknown) and the ego's box grown by the margin, in the MAF's width
 //! `b s + k_v |v| + c` (clamped) at that point; the largest over the mode's points, exactly (no
-//! footprint samples).
+//! footprint samples); with `risk.contact_time` T_c > 0, times exp(-t_c / T_c), t_c the first time
+//! the mode's box touches the ego's (the horizon when it never does).
 //! A VRU with a known class (recordings) is scored by its VRF instead.
 
 use crate::config::{Attenuation, Config, MafParams, McValue, RelativeMotion, VrfParams};
@@ -60,6 +61,8 @@ pub struct McRisk {
     value: McValue,
     /// The ego box's growth for the gap score [m].
     margin: f64,
+    /// The gap score's time-to-contact constant (0 = off) [s].
+    contact_time: f64,
 }
 
 /// One mode ready for footprint queries: its field (None when it does not move), its points,
@@ -104,6 +107,7 @@ impl McRisk {
             conflict_time: cfg.risk.conflict_time,
             value: cfg.risk.mc_value,
             margin: grow,
+            contact_time: cfg.risk.contact_time,
         }
     }
 
@@ -262,7 +266,20 @@ impl McRisk {
             let gap = (distance(&ego, &actor) - self.margin).max(0.0);
             best = best.max(m.probability * self.cross_section(gap * gap, sigma) * weight);
         }
+        if self.contact_time > 0.0 && best > 0.0 {
+            best *= (-self.time_to_contact(m, vel, known) / self.contact_time).exp();
+        }
         best
+    }
+
+    /// The first time a mode's box touches the ego's box (no margin), or the mode's last time.
+    fn time_to_contact(&self, m: &Mode, vel: Vec2, known: Option<&Observed>) -> f64 {
+        let ego = ego_box();
+        let touches = |p: &&ModePoint| {
+            let actor = actor_box(p.pos, vel, known);
+            p.pos.norm() <= half_diagonal(&ego) + half_diagonal(&actor) && distance(&ego, &actor) <= 0.0
+        };
+        m.points.iter().find(touches).or(m.points.last()).map_or(0.0, |p| p.t)
     }
 
     /// The Gaussian cross-section at squared distance `d2`, truncated beyond `cutoff_sigmas`.
@@ -380,6 +397,31 @@ mod tests {
         cfg.risk.score_margin = 3.0;
         let g = McRisk::new(&cfg);
         assert!((g.score(&track(v2(0.0, 4.8), v2(0.0, 0.0)), None, 0.0) - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_time_to_contact_ranks_a_closing_actor_above_a_standing_neighbour() {
+        let mut cfg = Config::default();
+        cfg.risk.mc_value = McValue::Gap;
+        (cfg.risk.conflict_time, cfg.risk.score_margin) = (0.5, 3.0);
+        (cfg.field.maf.c, cfg.field.maf.k_v, cfg.field.maf.b, cfg.field.maf.sigma_max) = (1.0, 0.0, 0.0, 1.0);
+        let scores = |cfg: &Config| {
+            let m = McRisk::new(cfg);
+            // A car standing 2 m beside the ego (within the margin), one closing in from ahead
+            // whose box first overlaps the ego's at the 1 s point.
+            let beside = m.score(&track(v2(0.0, 3.8), v2(0.0, 0.0)), None, 0.0);
+            let closing = m.score(&track(v2(14.0, 0.0), v2(-10.0, 0.0)), None, 0.0);
+            (beside, closing)
+        };
+        let (beside, closing) = scores(&cfg);
+        assert!(beside > closing && closing > 0.0, "{beside} {closing}");
+        cfg.risk.contact_time = 2.0;
+        let (beside_c, closing_c) = scores(&cfg);
+        assert!(closing_c > beside_c, "{beside_c} {closing_c}");
+        // The neighbour never touches: the factor of the whole horizon; the closing car's is 1 s's.
+        let horizon = cfg.prediction.horizon;
+        assert!((beside_c / beside - (-horizon / 2.0).exp()).abs() < 1e-9, "{beside_c} {beside}");
+        assert!((closing_c / closing - (-0.5f64).exp()).abs() < 1e-9, "{closing_c} {closing}");
     }
 
     #[test]
