@@ -206,6 +206,7 @@ impl<'a> ClosedLoop<'a> {
             replanned: false,
             plan_status: None,
             scp_iterations: 0,
+            plan_notes: Vec::new(),
             perception: None,
             since_plan: 0.0,
             compute_ms: 0.0,
@@ -226,6 +227,7 @@ impl<'a> ClosedLoop<'a> {
             log.replanned = true;
             log.plan_status = Some(plan.status);
             log.scp_iterations = plan.iterations;
+            log.plan_notes = plan.notes.clone();
             let index = self.opts.keep_perceptions.then(|| {
                 self.trace.perceptions.push(perception.clone());
                 self.trace.perceptions.len() - 1

@@ -89,6 +89,14 @@ pub struct HardBrake {
     pub unavoidable: bool,
 }
 
+/// A note the planner made about one replan (a QP failure, a fallback, the safety filter).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanNote {
+    pub t: f64,
+    pub status: PlanStatus,
+    pub note: String,
+}
+
 /// An agent ahead on a collision course at constant velocities.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Threat {
@@ -155,6 +163,8 @@ pub struct Report {
     pub comfort: Comfort,
     /// Every step below the comfort limit of braking, and whether a collision forced it.
     pub hard_braking: Vec<HardBrake>,
+    /// Every note the planner made about a replan, in time order.
+    pub plan_notes: Vec<PlanNote>,
     /// Integrated footprint risk of the whole field and of the agents' part [risk s].
     pub integrated_risk: f64,
     pub integrated_agent_risk: f64,
@@ -392,6 +402,11 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
             violating_steps,
         },
         hard_braking,
+        plan_notes: replans
+            .iter()
+            .filter_map(|s| s.plan_status.map(|status| (s, status)))
+            .flat_map(|(s, status)| s.plan_notes.iter().map(move |n| PlanNote { t: s.t, status, note: n.clone() }))
+            .collect(),
         integrated_risk: trace.steps.iter().take(trace.steps.len().max(1) - 1).map(|s| s.risk * dt).sum(),
         integrated_agent_risk: trace.steps.iter().take(trace.steps.len().max(1) - 1).map(|s| s.agent_risk * dt).sum(),
         replans: replans.len(),

@@ -28,6 +28,10 @@ pub struct StepLog {
     pub replanned: bool,
     pub plan_status: Option<PlanStatus>,
     pub scp_iterations: usize,
+    /// What the planner noted about this step's plan (QP failures, fallbacks, the safety
+    /// filter); empty when not replanning. In `report.json` as `plan_notes`.
+    #[serde(skip)]
+    pub plan_notes: Vec<String>,
     /// Which perception the plan in force was made from (index into [`Trace::perceptions`] when
     /// they are kept) and how long ago [s].
     #[serde(skip)]

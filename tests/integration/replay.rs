@@ -86,6 +86,17 @@ fn with_a_planned_deceleration_cap_only_the_safety_filter_brakes_beyond_it() {
         "{:?}",
         r.hard_braking
     );
+    // The report says why: the filter's note on each plan it replaced, at that replan's time.
+    let filtered: Vec<_> =
+        r.plan_notes.iter().filter(|n| n.status == planner::plan::PlanStatus::SafetyFilter).collect();
+    assert!(!filtered.is_empty(), "{:?}", r.plan_notes);
+    for n in &filtered {
+        assert!(n.note.starts_with("safety filter: the plan touched agent stopped"), "{n:?}");
+        assert!(trace.steps.iter().any(|s| s.replanned && s.t == n.t), "{n:?}");
+    }
+    // A run the planner had nothing to say about lists no notes.
+    let (r, _) = replay(&scenario("multi_lane"), &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    assert!(r.plan_notes.is_empty(), "{:?}", r.plan_notes);
 }
 
 #[test]
