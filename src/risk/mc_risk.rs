@@ -206,7 +206,7 @@ impl McRisk {
             (Attenuation::Time, None) => {
                 // The actor's current position: a disc of the start width.
                 let p0 = m.points[0];
-                let sigma = (self.maf.k_v * p0.v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max);
+                let sigma = self.width(0.0, p0.v);
                 m.probability * m.start_mass * self.cross_section((b - p0.pos).norm_squared(), sigma)
             }
         }
@@ -221,7 +221,7 @@ impl McRisk {
     fn sample_depth(&self, m: &Built, b: Vec2) -> f64 {
         let p0 = m.points[0];
         let disc = if self.start_disc {
-            let sigma = (self.maf.k_v * p0.v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max);
+            let sigma = self.width(0.0, p0.v);
             self.cross_section((b - p0.pos).norm_squared(), sigma)
         } else {
             0.0
@@ -244,6 +244,11 @@ impl McRisk {
     /// ego's box grown by the margin, sigma the MAF's width at that arc length and speed.
     fn gap_depth(&self, m: &Mode, vel: Vec2, known: Option<&Observed>) -> f64 {
         let ego = ego_box();
+        // The actor's box keeps its size and heading along the mode; only its centre moves.
+        let actor = actor_box(Vec2::zeros(), vel, known);
+        let at = |c: Vec2| Box2 { c, ..actor };
+        // The centres' distance less both half-diagonals bounds the boxes' gap from below.
+        let touch = half_diagonal(&ego) + half_diagonal(&actor);
         let mut best: f64 = 0.0;
         let mut s = 0.0;
         for (k, p) in m.points.iter().enumerate() {
@@ -254,32 +259,27 @@ impl McRisk {
             if m.probability * weight <= best {
                 break; // the weight only falls from here
             }
-            let sigma =
-                (self.maf.b * s + self.maf.k_v * p.v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max);
-            let actor = actor_box(p.pos, vel, known);
-            // The centres' distance less both half-diagonals bounds the gap from below: beyond the
-            // cutoff the box distance is not needed.
-            let reach = self.margin + self.maf.cutoff_sigmas * sigma + half_diagonal(&ego) + half_diagonal(&actor);
-            if p.pos.norm() > reach {
+            let sigma = self.width(s, p.v);
+            // Beyond the cutoff the box distance is not needed.
+            if p.pos.norm() > touch + self.margin + self.maf.cutoff_sigmas * sigma {
                 continue;
             }
-            let gap = (distance(&ego, &actor) - self.margin).max(0.0);
+            let gap = (distance(&ego, &at(p.pos)) - self.margin).max(0.0);
             best = best.max(m.probability * self.cross_section(gap * gap, sigma) * weight);
         }
         if self.contact_time > 0.0 && best > 0.0 {
-            best *= (-self.time_to_contact(m, vel, known) / self.contact_time).exp();
+            // The first time the boxes touch (no margin), or the mode's last time.
+            let touches = |p: &&ModePoint| p.pos.norm() <= touch && distance(&ego, &at(p.pos)) <= 0.0;
+            let t_c = m.points.iter().find(touches).or(m.points.last()).map_or(0.0, |p| p.t);
+            best *= (-t_c / self.contact_time).exp();
         }
         best
     }
 
-    /// The first time a mode's box touches the ego's box (no margin), or the mode's last time.
-    fn time_to_contact(&self, m: &Mode, vel: Vec2, known: Option<&Observed>) -> f64 {
-        let ego = ego_box();
-        let touches = |p: &&ModePoint| {
-            let actor = actor_box(p.pos, vel, known);
-            p.pos.norm() <= half_diagonal(&ego) + half_diagonal(&actor) && distance(&ego, &actor) <= 0.0
-        };
-        m.points.iter().find(touches).or(m.points.last()).map_or(0.0, |p| p.t)
+    /// The MAF's width at arc length `s` and speed `v` along a relative-motion mode (no
+    /// curvature term: `b s + k_v |v| + c`, clamped).
+    fn width(&self, s: f64, v: f64) -> f64 {
+        (self.maf.b * s + self.maf.k_v * v.abs() + self.maf.c).clamp(self.maf.sigma_min, self.maf.sigma_max)
     }
 
     /// The Gaussian cross-section at squared distance `d2`, truncated beyond `cutoff_sigmas`.

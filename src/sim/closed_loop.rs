@@ -222,12 +222,12 @@ impl<'a> ClosedLoop<'a> {
             let perception = Arc::new(Perception::observe_for(&scenario.map, self.ego, &agents, t, self.cfg, None));
             let snap = Snapshot { t, state, u_prev: self.u_prev, perception: &perception };
             let warm = self.current.as_ref().map(|cur| shifted(&cur.plan, t - cur.t, p.dt));
-            let plan = self.planner.plan(&snap, warm.as_deref());
+            let mut plan = self.planner.plan(&snap, warm.as_deref());
             log.compute_ms = clock.elapsed().as_secs_f64() * 1e3;
             log.replanned = true;
             log.plan_status = Some(plan.status);
             log.scp_iterations = plan.iterations;
-            log.plan_notes = plan.notes.clone();
+            log.plan_notes = std::mem::take(&mut plan.notes);
             let index = self.opts.keep_perceptions.then(|| {
                 self.trace.perceptions.push(perception.clone());
                 self.trace.perceptions.len() - 1

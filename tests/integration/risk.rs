@@ -244,12 +244,15 @@ fn full_recording_format_is_read_into_the_ego_frame() {
     // Scores: the oncoming car and the pedestrian crossing ahead are risky, the truck driving
     // away to the side is not.
     let cfg = planner::Config::load(&crate::common::root().join("configs/riskbench.toml")).unwrap();
-    let sc = planner::risk::scores::score(
-        &s,
-        planner::risk::method::Method::McRisk,
-        planner::risk::method::Ablation::None,
-        &cfg,
-    );
+    let mc_risk = |cfg: &planner::Config| {
+        planner::risk::scores::score(
+            &s,
+            planner::risk::method::Method::McRisk,
+            planner::risk::method::Ablation::None,
+            cfg,
+        )
+    };
+    let sc = mc_risk(&cfg);
     let f2 = &sc.scores[&2];
     assert!(f2["501"] > 0.0 && f2["601"] > 0.0, "{f2:?}");
     // The truck driving away is damped to nothing by the frame's competition...
@@ -258,13 +261,8 @@ fn full_recording_format_is_read_into_the_ego_frame() {
     // 7 m to the side and opens, the car's closes in head-on.
     let mut own = cfg.clone();
     own.risk.frame_share = 0.0;
-    let sc = planner::risk::scores::score(
-        &s,
-        planner::risk::method::Method::McRisk,
-        planner::risk::method::Ablation::None,
-        &own,
-    );
-    let f2 = &sc.scores[&2];
+    let own = mc_risk(&own);
+    let f2 = &own.scores[&2];
     assert!(f2["502"] < 0.5 * f2["501"], "{f2:?}");
     assert_eq!(sc.single_observation, 0, "the recording gives velocities from the first frame");
 }
