@@ -1,7 +1,8 @@
 //! Planning benchmark: one full replanning cycle of the risk-aware MPC (N = 50 at 0.1 s) on the
 //! shipped intersection scenario with its full field, warm-started from the previous cycle's
-//! plan shifted by one step, as in the closed loop; cold plans on two NGSIM files; and the whole
-//! closed-loop replay.
+//! plan shifted by one step, as in the closed loop; cold plans on two NGSIM files; a warm cycle,
+//! perception included, on the three most expensive corpus files; and the whole closed-loop
+//! replay.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -9,6 +10,10 @@ use std::hint::black_box;
 use planner::config::Config;
 use planner::plan::model::{to_state, vehicle_state, Input};
 use planner::plan::{Perception, Planner, Snapshot};
+
+/// The corpus files with the highest p95 compute per cycle in a corpus run at the default config.
+const CORPUS_HEAVIEST: [&str; 3] =
+    ["USA_Lanker-1_1_S-1", "DEU_MerzenichRather-2_8814400_T-14549", "C-DEU_MONAEast-2_320_T-399"];
 
 fn benches(c: &mut Criterion) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/intersection_left_turn.toml");
@@ -59,6 +64,32 @@ fn benches(c: &mut Criterion) {
         let snap = Snapshot { t: 0.0, state: sc.ego.start, u_prev: Input::zeros(), perception: &perception };
         let id = format!("cold_plan_{}", name.trim_end_matches("_T-1").trim_start_matches("USA_").to_lowercase());
         c.bench_function(&id, |b| b.iter(|| black_box(planner.plan(&snap, None))));
+    }
+
+    // One warm replanning cycle as the closed loop runs it (perceive with the field indexed over
+    // the ego's reach, then plan warm-started from the previous plan) on the corpus files whose
+    // cycles are the most expensive (the p95 of a corpus run's `timing.json`).
+    for name in CORPUS_HEAVIEST {
+        let path = format!("{}/../shared/data/commonroad/corpus/{name}.xml", env!("CARGO_MANIFEST_DIR"));
+        let sc = planner::io::scenario::load(std::path::Path::new(&path)).expect("bench scenario");
+        let mut planner = Planner::new(&sc.ego, &sc.map, &cfg);
+        let perceive = |t: f64, state: &planner::scene::VehicleState| {
+            let near = Perception::reach(state, &sc.ego, &cfg);
+            Perception::observe_for(&sc.map, &sc.ego, &sc.agents, t, &cfg, None, Some(near))
+        };
+        let perception = perceive(0.0, &sc.ego.start);
+        let snap0 = Snapshot { t: 0.0, state: sc.ego.start, u_prev: Input::zeros(), perception: &perception };
+        let first = planner.plan(&snap0, None);
+        let inputs = first.model_inputs();
+        let x1 = vehicle_state(&planner.model().step(&to_state(&sc.ego.start), &inputs[0], cfg.plan.dt));
+        let warm: Vec<Input> = (1..=inputs.len()).map(|k| inputs[k.min(inputs.len() - 1)]).collect();
+        c.bench_function(&format!("corpus_cycle/{name}"), |b| {
+            b.iter(|| {
+                let perception = perceive(cfg.plan.dt, &x1);
+                let snap = Snapshot { t: cfg.plan.dt, state: x1, u_prev: inputs[0], perception: &perception };
+                black_box(planner.plan(&snap, Some(&warm)))
+            })
+        });
     }
 
     // The whole closed-loop replay of the same scenario (9 s of simulated time, 90 replans).

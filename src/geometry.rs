@@ -71,6 +71,10 @@ impl Aabb {
     pub fn is_empty(&self) -> bool {
         self.min.x > self.max.x
     }
+    /// Whether the two boxes share a point.
+    pub fn meets(&self, o: &Aabb) -> bool {
+        self.min.x <= o.max.x && o.min.x <= self.max.x && self.min.y <= o.max.y && o.min.y <= self.max.y
+    }
 }
 
 /// A polyline with cumulative arc length; consecutive duplicate points are removed. It has at

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use planner::sim::metrics::percentiles;
 use planner::sim::{Report, Timing};
 use planner::InputError;
 
@@ -104,7 +105,7 @@ impl Row {
     }
 }
 
-/// One scenario's compute time (the slowest ego's percentiles).
+/// One scenario's compute time: the percentiles over every planning cycle of all its egos.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TimingRow {
     pub scenario: String,
@@ -117,13 +118,13 @@ pub struct TimingRow {
 
 impl TimingRow {
     pub fn of(scenario: &str, runs: &[(Report, Timing)]) -> TimingRow {
-        let max = |f: &dyn Fn(&Timing) -> f64| runs.iter().map(|(_, t)| f(t)).fold(0.0, f64::max);
+        let cycles = percentiles(runs.iter().flat_map(|(_, t)| t.cycles_ms.iter().copied()).collect());
         TimingRow {
             scenario: scenario.to_string(),
-            p50_ms: max(&|t| t.compute_ms_per_cycle.p50),
-            p95_ms: max(&|t| t.compute_ms_per_cycle.p95),
-            max_ms: max(&|t| t.compute_ms_per_cycle.max),
-            total_ms: max(&|t| t.total_ms),
+            p50_ms: cycles.p50,
+            p95_ms: cycles.p95,
+            max_ms: cycles.max,
+            total_ms: runs.iter().map(|(_, t)| t.total_ms).fold(0.0, f64::max),
             realtime_factor: runs.iter().map(|(_, t)| t.realtime_factor).fold(f64::INFINITY, f64::min),
         }
     }

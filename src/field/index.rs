@@ -3,14 +3,16 @@
 //! segment of every mode. Results are identical to the per-tube search: a bucket lists every
 //! segment whose rectangle meets it, in (tube, segment) order.
 
-use crate::geometry::Vec2;
+use crate::geometry::{Aabb, Vec2};
 
 use super::grid::Grid;
 use super::tube::{Foot, Seg, Tube};
 
-/// Bucket size [m]: smaller buckets list fewer segments that do not reach the query (1.5 m: a
-/// tenth fewer instructions per planning cycle than 3 m, at four times the buckets).
-const BUCKET: f64 = 1.5;
+/// Bucket size [m]: smaller buckets list fewer segments that do not reach the query, larger
+/// ones are faster to fill (3 m: with the buckets cut to the ego's reach, a planning cycle on the
+/// corpus' dense highway and MONA files took a fifth less time than at 1.5 m, and the same on
+/// small scenes; 5 m was slower on small scenes).
+const BUCKET: f64 = 3.0;
 /// Most buckets: a field over a larger area (a map of many kilometres) gets larger buckets, so
 /// the index stays within a few tens of megabytes; the results do not depend on the size.
 const MAX_BUCKETS: f64 = 4e6;
@@ -26,24 +28,36 @@ pub struct SegmentIndex {
     segs: Vec<Seg>,
     /// Global index of each tube's first segment.
     first: Vec<u32>,
+    /// Whether the buckets cover every segment (no query window cut them): a point outside
+    /// them then lies in no tube.
+    complete: bool,
 }
 
 impl SegmentIndex {
-    pub fn new<'a>(tubes: impl Iterator<Item = &'a Tube> + Clone) -> SegmentIndex {
-        let mut ext = crate::geometry::Aabb::empty();
+    /// The index of `tubes`, its buckets cut to `window` when one is given (the area the
+    /// queries will come from: a planning cycle asks only near the ego, and a scene's tubes
+    /// can span kilometres); [`SegmentIndex::covers`] tells which points it answers.
+    pub fn new<'a>(tubes: impl Iterator<Item = &'a Tube> + Clone, window: Option<Aabb>) -> SegmentIndex {
+        let mut all = Aabb::empty();
         for t in tubes.clone() {
             if !t.segs.is_empty() {
-                ext.include(t.aabb().min);
-                ext.include(t.aabb().max);
+                all.include(t.aabb().min);
+                all.include(t.aabb().max);
             }
         }
-        if ext.is_empty() {
+        let ext = match window {
+            Some(w) => Aabb { min: all.min.sup(&w.min), max: all.max.inf(&w.max) },
+            None => all,
+        };
+        let complete = window.is_none_or(|w| all.is_empty() || (w.contains(all.min) && w.contains(all.max)));
+        if ext.is_empty() || ext.max.y < ext.min.y {
             return SegmentIndex {
                 buckets: Grid { x0: 0.0, y0: 0.0, resolution: BUCKET, nx: 0, ny: 0 },
                 start: vec![0],
                 items: vec![],
                 segs: vec![],
                 first: vec![],
+                complete,
             };
         }
         let (w, h) = (ext.max.x - ext.min.x, ext.max.y - ext.min.y);
@@ -65,9 +79,17 @@ impl SegmentIndex {
             owner.extend(std::iter::repeat_n(t as u32, (end - w) as usize));
         }
         let mut count = vec![0u32; buckets.len() + 1];
+        // The segments reaching the buckets (all of them without a window), grown; the buckets
+        // reach less than two bucket sizes beyond `ext`.
+        let reaching: Vec<(u32, Seg)> = segs
+            .iter()
+            .enumerate()
+            .map(|(g, sg)| (g as u32, sg.grown(half_diagonal)))
+            .filter(|(_, sg)| complete || sg.aabb().meets(&ext.expanded(2.0 * size)))
+            .collect();
         let each = |f: &mut dyn FnMut(usize, u32, u32)| {
-            for (g, sg) in segs.iter().enumerate() {
-                sg.grown(half_diagonal).scan(&buckets, |i, j| f(j * nx + i, owner[g], g as u32));
+            for (g, sg) in &reaching {
+                sg.scan(&buckets, |i, j| f(j * nx + i, owner[*g as usize], *g));
             }
         };
         each(&mut |b, _, _| count[b + 1] += 1);
@@ -80,19 +102,31 @@ impl SegmentIndex {
             items[fill[b] as usize] = (t, k);
             fill[b] += 1;
         });
-        SegmentIndex { buckets, start: count, items, segs, first }
+        SegmentIndex { buckets, start: count, items, segs, first, complete }
     }
 
-    /// Calls `f(tube, foot)` for every tube covering `p`, with the foot `Tube::nearest` gives
-    /// (ties to the earlier segment).
+    /// Whether [`SegmentIndex::for_each_foot`] answers at `p`: inside the buckets, or anywhere
+    /// when no window cut them.
     #[inline]
-    pub fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, &Foot)) {
+    pub fn covers(&self, p: Vec2) -> bool {
+        self.complete || self.bucket(p).is_some()
+    }
+
+    #[inline]
+    fn bucket(&self, p: Vec2) -> Option<usize> {
         let g = &self.buckets;
         let (fx, fy) = ((p.x - g.x0) / g.resolution, (p.y - g.y0) / g.resolution);
         if !(fx >= 0.0 && fy >= 0.0) || fx >= g.nx as f64 || fy >= g.ny as f64 {
-            return;
+            return None;
         }
-        let b = fy as usize * g.nx + fx as usize;
+        Some(fy as usize * g.nx + fx as usize)
+    }
+
+    /// Calls `f(tube, foot)` for every tube covering `p`, with the foot `Tube::nearest` gives
+    /// (ties to the earlier segment); only where [`SegmentIndex::covers`] `p`.
+    #[inline]
+    pub fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, &Foot)) {
+        let Some(b) = self.bucket(p) else { return };
         let items = &self.items[self.start[b] as usize..self.start[b + 1] as usize];
         let mut current: Option<(u32, Foot)> = None;
         for &(t, k) in items {

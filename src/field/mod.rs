@@ -10,7 +10,7 @@ pub mod tube;
 pub mod vrf;
 
 use crate::config::Config;
-use crate::geometry::{Mat2, Polyline, Vec2};
+use crate::geometry::{Aabb, Mat2, Polyline, Vec2};
 use crate::predict::Prediction;
 use crate::scene::{AgentClass, Map};
 
@@ -203,6 +203,10 @@ impl Field {
     }
 
     fn point_index(&self) -> &PointIndex {
+        self.point_index_within(None)
+    }
+
+    fn point_index_within(&self, window: Option<Aabb>) -> &PointIndex {
         self.index.get_or_init(|| {
             let mut tubes = Vec::new();
             for (a, af) in self.agents.iter().enumerate() {
@@ -213,14 +217,38 @@ impl Field {
             if let Some(r) = &self.road {
                 tubes.extend((0..r.lanes.len()).map(|l| TubeRef::Lane(l as u32)));
             }
-            let segments = index::SegmentIndex::new(tubes.iter().map(|&t| self.tube(t)));
+            let segments = index::SegmentIndex::new(tubes.iter().map(|&t| self.tube(t)), window);
             PointIndex { tubes, segments }
         })
+    }
+
+    /// Calls `f(tube, foot)` for every MAF mode and RPF lane covering `p`, in index order: from
+    /// the index's buckets where they reach, else by searching every tube (the same feet).
+    #[inline]
+    fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(TubeRef, &tube::Foot)) {
+        let idx = self.point_index();
+        if idx.segments.covers(p) {
+            idx.segments.for_each_foot(p, |t, foot| f(idx.tubes[t], foot));
+        } else {
+            for &t in &idx.tubes {
+                if let Some(foot) = self.tube(t).nearest(p) {
+                    f(t, &foot);
+                }
+            }
+        }
     }
 
     /// Builds the point-query index now (it is otherwise built on the first query).
     pub fn prepare_point_queries(&self) {
         self.point_index();
+    }
+
+    /// Builds the point-query index now with its buckets only over `window`, where the queries
+    /// are expected (a planning cycle's: around the ego). Values are the same everywhere;
+    /// outside the window a query searches every tube, which is slower on a large scene.
+    /// Without effect once the index is built.
+    pub fn prepare_point_queries_within(&self, window: Aabb) {
+        self.point_index_within(Some(window));
     }
 
     /// R(p).
@@ -277,8 +305,7 @@ impl Field {
                 weighted.1 += fg * weight(i);
             }
         }
-        let idx = self.point_index();
-        idx.segments.for_each_foot(p, |t, foot| match idx.tubes[t] {
+        self.for_each_foot(p, |t, foot| match t {
             TubeRef::Mode { agent, mode } => {
                 if let Component::Maf(modes) = &self.agents[agent as usize].component {
                     let m = &modes[mode as usize];
@@ -318,8 +345,7 @@ impl Field {
                 hess += h * weight(i);
             }
         }
-        let idx = self.point_index();
-        idx.segments.for_each_foot(p, |t, foot| match idx.tubes[t] {
+        self.for_each_foot(p, |t, foot| match t {
             TubeRef::Mode { agent, mode } => {
                 let w = weight(agent as usize);
                 if let (Component::Maf(modes), true) = (&self.agents[agent as usize].component, w != 0.0) {

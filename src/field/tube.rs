@@ -128,7 +128,7 @@ impl Seg {
         Seg { ext0: self.ext0 + m, ext1: self.ext1 + m, r: self.r + m, ..*self }
     }
 
-    fn aabb(&self) -> Aabb {
+    pub fn aabb(&self) -> Aabb {
         let n = crate::geometry::left_normal(self.u) * self.r;
         let a = self.p - self.u * self.ext0;
         let b = self.p + self.u * (self.len + self.ext1);

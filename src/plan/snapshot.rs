@@ -7,9 +7,12 @@ use super::model::Input;
 use super::obstacles::Obstacles;
 use crate::config::Config;
 use crate::field::Field;
-use crate::geometry::Vec2;
+use crate::geometry::{Aabb, Vec2};
 use crate::predict::{predict_all, FilePredictions, Prediction};
 use crate::scene::{Agent, Ego, Map, Scenario, VehicleState};
+
+/// Room beyond the ego's reach where the field is still indexed [m].
+const REACH_MARGIN: f64 = 10.0;
 
 /// The perceived world at one instant.
 #[derive(Debug, Clone)]
@@ -33,10 +36,12 @@ impl Perception {
         cfg: &Config,
         file: Option<&FilePredictions>,
     ) -> Perception {
-        Perception::observe_for(&scenario.map, &scenario.ego, agents, t, cfg, file)
+        Perception::observe_for(&scenario.map, &scenario.ego, agents, t, cfg, file, None)
     }
 
-    /// As [`Perception::observe`], for `ego` on `map`.
+    /// As [`Perception::observe`], for `ego` on `map`; `near`, when given, is where the ego can
+    /// be within the horizon, and the field's point queries are indexed over it only (the same
+    /// values, faster to build on a large scene; see [`Field::prepare_point_queries_within`]).
     pub fn observe_for(
         map: &Map,
         ego: &Ego,
@@ -44,6 +49,7 @@ impl Perception {
         t: f64,
         cfg: &Config,
         file: Option<&FilePredictions>,
+        near: Option<Aabb>,
     ) -> Perception {
         // An agent whose box changes along its track (an occupancy set, the file's prediction)
         // is seen with the box covering its boxes over the horizon.
@@ -59,10 +65,25 @@ impl Perception {
         let predictions = predict_all(map, agents, t, &cfg.prediction, file);
         let route = crate::field::EgoRoute { route: &ego.route, reference: &ego.reference };
         let field = Field::build(map, agents, &predictions, Some(route), cfg);
-        field.prepare_point_queries();
+        match near {
+            Some(w) => field.prepare_point_queries_within(w),
+            None => field.prepare_point_queries(),
+        }
         let p = &cfg.plan;
         let obstacles = Obstacles::from_predictions(agents, &predictions, p.steps, p.dt, p.collision_min_probability);
         Perception { t, predictions, field: Arc::new(field), obstacles }
+    }
+
+    /// Where `ego`'s footprint can be within the planning horizon from `state`, with room to
+    /// spare: a square around its centre, half side the distance it covers accelerating at
+    /// `max_accel` over the horizon (the hard bound of the plan's inputs) plus its length and
+    /// [`REACH_MARGIN`]. The closed loop indexes the field's point queries over it (a plan that
+    /// leaves it is still evaluated exactly, only slower).
+    pub fn reach(state: &VehicleState, ego: &Ego, cfg: &Config) -> Aabb {
+        let c = state.pose.centre(&ego.body);
+        let h = cfg.plan.horizon();
+        let r = state.v.abs() * h + 0.5 * cfg.vehicle.max_accel * h * h + ego.body.length + REACH_MARGIN;
+        Aabb { min: c, max: c }.expanded(r)
     }
 
     /// Where agent `i` (scenario index) was observed, if it was.

@@ -219,7 +219,9 @@ impl<'a> ClosedLoop<'a> {
             };
             agents.extend(self.companions.iter().filter(|a| !a.track.states.is_empty()).cloned());
             let clock = Instant::now();
-            let perception = Arc::new(Perception::observe_for(&scenario.map, self.ego, &agents, t, self.cfg, None));
+            let near = Perception::reach(&state, self.ego, self.cfg);
+            let perception =
+                Arc::new(Perception::observe_for(&scenario.map, self.ego, &agents, t, self.cfg, None, Some(near)));
             let snap = Snapshot { t, state, u_prev: self.u_prev, perception: &perception };
             let warm = self.current.as_ref().map(|cur| shifted(&cur.plan, t - cur.t, p.dt));
             let mut plan = self.planner.plan(&snap, warm.as_deref());

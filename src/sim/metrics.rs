@@ -137,6 +137,9 @@ pub struct Percentiles {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Timing {
     pub compute_ms_per_cycle: Percentiles,
+    /// Every planning cycle's compute [ms], in order (a file's figures pool its egos' cycles).
+    #[serde(skip)]
+    pub cycles_ms: Vec<f64>,
     pub total_ms: f64,
     /// Simulated time over wall-clock time.
     pub realtime_factor: f64,
@@ -281,7 +284,8 @@ fn signal(values: &[f64], limit: impl Fn(f64) -> bool) -> Signal {
     }
 }
 
-fn percentiles(mut v: Vec<f64>) -> Percentiles {
+/// The median, 95th percentile (nearest rank) and maximum of `v`; zeros when it is empty.
+pub fn percentiles(mut v: Vec<f64>) -> Percentiles {
     if v.is_empty() {
         return Percentiles { p50: 0.0, p95: 0.0, max: 0.0 };
     }
@@ -293,8 +297,10 @@ fn percentiles(mut v: Vec<f64>) -> Percentiles {
 /// The wall-clock figures of a run that took `total_ms`.
 pub fn timing(trace: &Trace, total_ms: f64) -> Timing {
     let sim_time = (trace.steps.len().max(1) - 1) as f64 * trace.dt;
+    let cycles_ms: Vec<f64> = trace.steps.iter().filter(|s| s.replanned).map(|s| s.compute_ms).collect();
     Timing {
-        compute_ms_per_cycle: percentiles(trace.steps.iter().filter(|s| s.replanned).map(|s| s.compute_ms).collect()),
+        compute_ms_per_cycle: percentiles(cycles_ms.clone()),
+        cycles_ms,
         total_ms,
         realtime_factor: sim_time / (total_ms / 1e3).max(1e-9),
     }

@@ -303,6 +303,37 @@ fn scene_grid_equals_point_evaluation() {
     }
 }
 
+/// A point-query index cut to a window around the ego (a planning cycle's) answers exactly as
+/// the whole scene's, inside the window, across its edge and far outside it.
+#[test]
+fn a_windowed_point_index_gives_the_same_field_everywhere() {
+    let cfg = Config::default();
+    for name in ["intersection_left_turn", "pedestrian_crosswalk", "cut_in", "multi_lane"] {
+        let (sc, whole) = scene_field(name, &cfg);
+        let (_, cut) = scene_field(name, &cfg);
+        let c = sc.ego.start_centre();
+        cut.prepare_point_queries_within(planner::geometry::Aabb { min: c, max: c }.expanded(12.0));
+        let grid = Grid::centred(c, 70.0, 70.0, 0.35);
+        let mut nonzero = 0;
+        for j in 0..grid.ny {
+            for i in 0..grid.nx {
+                let p = grid.center(i, j);
+                for tau in [None, Some(1.3)] {
+                    let (a, b) = (whole.value_grad_split_at(p, tau), cut.value_grad_split_at(p, tau));
+                    assert_eq!(a, b, "{name} at {p:?}, tau {tau:?}");
+                    nonzero += usize::from(a.agents.0 + a.road.0 > 0.0);
+                }
+                assert_eq!(
+                    whole.cost_hessian(p, Some(0.7), None),
+                    cut.cost_hessian(p, Some(0.7), None),
+                    "{name} at {p:?}"
+                );
+            }
+        }
+        assert!(nonzero > grid.len() / 4, "{name}: the field is mostly zero ({nonzero})");
+    }
+}
+
 #[test]
 fn scene_gradient_matches_finite_differences() {
     let (sc, f) = scene_field("pedestrian_crosswalk", &Config::default());
