@@ -11,7 +11,11 @@ use crate::error::InputError;
 pub struct VehicleParams {
     /// Lowest speed [m/s]. Default 0 (no reversing).
     pub min_speed: f64,
-    /// Highest speed [m/s]. Default 20.
+    /// Highest speed [m/s]. Default 45 (a car's, 162 km/h: speed limits and the scenario's desired
+    /// speed bound the planned speed below it; at 20 the highway files of the CommonRoad corpus,
+    /// which start at up to 42 m/s, braked out of their goals' speed windows: on the 126 corpus
+    /// files 20 -> 45 gave files with every goal reached 86 -> 90, the checker's acceptance 109
+    /// unchanged).
     pub max_speed: f64,
     /// Lowest acceleration [m/s^2]. Default -6 (hard braking).
     pub min_accel: f64,
@@ -43,7 +47,7 @@ impl Default for VehicleParams {
     fn default() -> Self {
         Self {
             min_speed: 0.0,
-            max_speed: 20.0,
+            max_speed: 45.0,
             min_accel: -6.0,
             max_accel: 2.5,
             max_steer: 0.6,

@@ -159,9 +159,11 @@ fn the_plan_leaves_the_crosswalk_to_the_pedestrian() {
 #[test]
 fn starts_beyond_the_limits_still_plan() {
     let mut sc = crate::common::scenario("cut_in");
-    sc.ego.start.v = 25.0; // above max_speed 20
+    sc.ego.start.v = 25.0; // above max_speed 20 (set below)
     sc.ego.start.steer = 0.8; // beyond max_steer 0.6
-    let mut s = Planning::of(sc, Config::default());
+    let mut cfg = Config::default();
+    cfg.vehicle.max_speed = 20.0;
+    let mut s = Planning::of(sc, cfg);
     let p = s.plan();
     assert_ne!(p.status, PlanStatus::Fallback, "{:?}", p.notes);
     assert!(p.notes.iter().any(|n| n.contains("above max_speed")), "{:?}", p.notes);
@@ -180,7 +182,8 @@ fn a_start_above_the_speed_limit_brakes_comfortably() {
     let mut sc = crate::common::scenario("cut_in");
     sc.agents.clear();
     sc.ego.start.v = 25.0;
-    let cfg = Config::default();
+    let mut cfg = Config::default();
+    cfg.vehicle.max_speed = 20.0;
     let mut s = Planning::of(sc, cfg.clone());
     let p = s.plan();
     let gentle = -(cfg.vehicle.comfort_decel + 0.5);

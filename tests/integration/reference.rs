@@ -13,6 +13,9 @@ use crate::common::{path_str, root};
 /// no risk budget and no keep-out constraints (their penalties 0), every agent's risk in the cost, a grid that covers any plan,
 /// and the corridor on the footprint centre (the CasADi model's), at the default road penalty;
 /// and no safety filter, which replaces plans after the optimisation and is no part of the problem.
+/// The speed bound stays at 20 m/s, where the table in the README was measured: at the default
+/// 45 m/s the cold plans of USA_Lanker-1_3 and USA_US101-26_1 end 3.5 % and 2.4 % above IPOPT's
+/// cost (the other eleven within 1 %).
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
@@ -26,6 +29,8 @@ collision_slack_linear = 0.0
 collision_slack_quadratic = 0.0
 follower_risk_weight = 1.0
 safety_horizon = 0.0
+[vehicle]
+max_speed = 20.0
 "#;
 
 #[test]
