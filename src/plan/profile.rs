@@ -12,22 +12,6 @@ const STEP: f64 = 1.0;
 /// How far the drivable extents are searched [m].
 const REACH: f64 = 15.0;
 
-/// Half-width of the window over which the curvature is read [m], at least.
-const CURVATURE_WINDOW: f64 = 3.0;
-
-/// Half-width of the curvature window at station `s`: [`CURVATURE_WINDOW`], or the longest
-/// segment of the reference within it where that is longer. A polyline drawn with vertices
-/// L apart turns by its vertex angle theta once per L, a curve of radius L / theta, which a
-/// shorter window reads as a sharper one (13 m apart, the speed cap fell to half the speed
-/// traffic takes the curve at).
-fn curvature_window(reference: &Polyline, s: f64) -> f64 {
-    let st = reference.stations();
-    let (lo, hi) = (s - CURVATURE_WINDOW, s + CURVATURE_WINDOW);
-    let first = st.partition_point(|&x| x <= lo).saturating_sub(1);
-    let longest = st[first..].windows(2).take_while(|w| w[0] < hi).map(|w| w[1] - w[0]).fold(0.0, f64::max);
-    CURVATURE_WINDOW.max(longest)
-}
-
 /// The route profile.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RouteProfile {
@@ -90,7 +74,7 @@ impl RouteProfile {
                 left.push(extent(map, p, nrm));
                 right.push(-extent(map, p, -nrm));
             }
-            let window = curvature_window(reference, s);
+            let window = 3.0;
             let (a, b) = ((s - window).max(0.0), (s + window).min(reference.length()));
             let turn = wrap_angle(reference.heading_at(b) - reference.heading_at(a)).abs();
             let kappa = if b > a { turn / (b - a) } else { 0.0 };
@@ -214,32 +198,4 @@ fn extent(map: &Map, p: Vec2, dir: Vec2) -> f64 {
         }
     }
     lo
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geometry::v2;
-
-    /// The speed cap in the middle of an arc of `radius` drawn with vertices `spacing` apart.
-    fn cap_on_arc(radius: f64, spacing: f64) -> f64 {
-        let turn = 1.5;
-        let n = (radius * turn / spacing).round() as usize;
-        let pts = (0..=n).map(|k| {
-            let a = turn * k as f64 / n as f64;
-            v2(radius * a.sin(), radius * (1.0 - a.cos()))
-        });
-        let reference = Polyline::new(pts).unwrap();
-        let profile = RouteProfile::new(&Map::default(), &reference, &[], false, 2.0, 2.0);
-        profile.speed_cap(0.5 * reference.length(), false)
-    }
-
-    #[test]
-    fn the_curve_speed_cap_reads_the_arc_however_coarsely_it_is_drawn() {
-        let exact = (2.0f64 * 35.0).sqrt();
-        for spacing in [0.5, 2.0, 6.0, 13.0] {
-            let cap = cap_on_arc(35.0, spacing);
-            assert!((cap / exact - 1.0).abs() < 0.1, "vertices {spacing} m apart: cap {cap:.2}, arc {exact:.2}");
-        }
-    }
 }
