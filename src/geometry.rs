@@ -69,7 +69,11 @@ impl Aabb {
         p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
     }
     pub fn is_empty(&self) -> bool {
-        self.min.x > self.max.x
+        self.min.x > self.max.x || self.min.y > self.max.y
+    }
+    /// The points in both boxes (empty when they do not meet).
+    pub fn intersection(&self, o: &Aabb) -> Aabb {
+        Aabb { min: self.min.sup(&o.min), max: self.max.inf(&o.max) }
     }
     /// Whether the two boxes share a point.
     pub fn meets(&self, o: &Aabb) -> bool {

@@ -45,12 +45,9 @@ impl SegmentIndex {
                 all.include(t.aabb().max);
             }
         }
-        let ext = match window {
-            Some(w) => Aabb { min: all.min.sup(&w.min), max: all.max.inf(&w.max) },
-            None => all,
-        };
+        let ext = window.map_or(all, |w| all.intersection(&w));
         let complete = window.is_none_or(|w| all.is_empty() || (w.contains(all.min) && w.contains(all.max)));
-        if ext.is_empty() || ext.max.y < ext.min.y {
+        if ext.is_empty() {
             return SegmentIndex {
                 buckets: Grid { x0: 0.0, y0: 0.0, resolution: BUCKET, nx: 0, ny: 0 },
                 start: vec![0],
@@ -81,11 +78,12 @@ impl SegmentIndex {
         let mut count = vec![0u32; buckets.len() + 1];
         // The segments reaching the buckets (all of them without a window), grown; the buckets
         // reach less than two bucket sizes beyond `ext`.
+        let reached = ext.expanded(2.0 * size);
         let reaching: Vec<(u32, Seg)> = segs
             .iter()
             .enumerate()
             .map(|(g, sg)| (g as u32, sg.grown(half_diagonal)))
-            .filter(|(_, sg)| complete || sg.aabb().meets(&ext.expanded(2.0 * size)))
+            .filter(|(_, sg)| complete || sg.aabb().meets(&reached))
             .collect();
         let each = |f: &mut dyn FnMut(usize, u32, u32)| {
             for (g, sg) in &reaching {
