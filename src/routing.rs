@@ -263,37 +263,118 @@ fn shortest_route(map: &Map, start: usize, goal_lanes: &[usize]) -> Option<Vec<u
     None
 }
 
-/// The reference path along a route, from the ego's projection on the first lane. A lane change
-/// between neighbours starts [`LANE_CHANGE_START`] metres on (at most a quarter of what is left
-/// of the lane) and blends into the neighbour over [`LANE_CHANGE_LENGTH`] metres (at most what
-/// the neighbour has left).
-pub fn route_reference(map: &Map, route: &[usize], ego: Vec2) -> Polyline {
-    let mut pts: Vec<Vec2> = Vec::new();
-    let mut from_s = map.lanes[route[0]].centerline.project(ego).s.max(0.0);
+/// The reference path along a route, from the ego's projection on the first lane.
+///
+/// The route is first laid out as pieces of lane centrelines, a lane change being a sideways
+/// jump between neighbours: it starts [`LANE_CHANGE_START`] metres into the lane (at most a
+/// quarter of what is left of it, and not before the previous change is half done). Each jump is
+/// then blended out by a lateral offset along the pieces after it that fades from the jump's
+/// width to zero with a smootherstep (zero slope and curvature at both ends) over the lane
+/// change's length: [`LANE_CHANGE_TIME`] at `speed`, at least [`LANE_CHANGE_LENGTH`], at most
+/// what the lane being left has left where it ends (but at least [`LANE_CHANGE_MIN`]) and what
+/// the route has left. Two changes in a row overlap smoothly; the blend follows the target lane and its
+/// successors, bends included.
+pub fn route_reference(map: &Map, route: &[usize], ego: Vec2, speed: f64) -> Polyline {
+    struct Piece {
+        lane: usize,
+        from: f64,
+        to: f64,
+        /// Length along the pieces before this one [m].
+        base: f64,
+    }
+    struct Jump {
+        /// The piece it leads into.
+        piece: usize,
+        /// Where along the pieces it is [m].
+        at: f64,
+        /// Lateral offset of the lane left, seen from the lane entered [m].
+        offset: f64,
+        length: f64,
+    }
+    let desired = LANE_CHANGE_LENGTH.max(LANE_CHANGE_TIME * speed.max(0.0));
+    let (mut pieces, mut jumps): (Vec<Piece>, Vec<Jump>) = (Vec::new(), Vec::new());
+    let (mut from_s, mut base) = (map.lanes[route[0]].centerline.project(ego).s.max(0.0), 0.0);
     for (k, &i) in route.iter().enumerate() {
         let c = &map.lanes[i].centerline;
         let next_is_neighbour = route.get(k + 1).is_some_and(|&j| !map.lanes[i].successors.contains(&j));
         let to_s = if next_is_neighbour {
-            (from_s + LANE_CHANGE_START.min((c.length() - from_s).max(0.0) / 4.0)).min(c.length())
+            let early = from_s + LANE_CHANGE_START.min((c.length() - from_s).max(0.0) / 4.0);
+            let after_previous = jumps.last().map_or(0.0, |j| from_s + j.at + j.length / 2.0 - base);
+            early.max(after_previous.min(c.length() - 1.0)).min(c.length())
         } else {
             c.length()
         };
-        pts.push(c.point_at(from_s));
-        pts.extend(c.points().iter().zip(c.stations()).filter(|(_, &s)| s > from_s && s < to_s).map(|(p, _)| *p));
-        pts.push(c.point_at(to_s));
+        let to_s = to_s.max(from_s);
+        pieces.push(Piece { lane: i, from: from_s, to: to_s, base });
+        base += to_s - from_s;
         from_s = match route.get(k + 1) {
             Some(&j) if next_is_neighbour => {
                 let nc = &map.lanes[j].centerline;
-                let s0 = nc.project(c.point_at(to_s)).s;
-                (s0 + LANE_CHANGE_LENGTH.min((nc.length() - s0 - 1.0).max(0.0))).min(nc.length())
+                let p = c.point_at(to_s);
+                let pr = nc.project(p);
+                let offset = crate::geometry::cross(nc.tangent_at(pr.s), p - pr.foot);
+                // A lane that ends (an on-ramp) must be left before its end.
+                let ends = map.lanes[i].successors.is_empty();
+                let left = if ends { c.length() - to_s - 1.0 } else { f64::INFINITY };
+                let length = desired.min(left).max(LANE_CHANGE_MIN);
+                jumps.push(Jump { piece: k + 1, at: base, offset, length });
+                pr.s
             }
             _ => 0.0,
         };
+    }
+    for j in &mut jumps {
+        j.length = j.length.min(base - j.at).max(0.0);
+    }
+    let lateral = |piece: usize, at: f64| -> f64 {
+        jumps
+            .iter()
+            .filter(|j| j.piece <= piece && at >= j.at && at < j.at + j.length)
+            .map(|j| {
+                let u = (at - j.at) / j.length;
+                j.offset * (1.0 - u * u * u * (u * (u * 6.0 - 15.0) + 10.0))
+            })
+            .sum()
+    };
+    let mut pts: Vec<Vec2> = Vec::new();
+    for (k, piece) in pieces.iter().enumerate() {
+        let c = &map.lanes[piece.lane].centerline;
+        let blending = |s: f64| {
+            let at = piece.base + (s - piece.from);
+            jumps.iter().any(|j| j.piece <= k && at >= j.at && at < j.at + j.length)
+        };
+        let mut stations: Vec<f64> = std::iter::once(piece.from)
+            .chain(c.stations().iter().copied().filter(|&s| s > piece.from && s < piece.to))
+            .chain(std::iter::once(piece.to))
+            .collect();
+        let samples = ((piece.to - piece.from) / BLEND_SAMPLE).floor() as usize;
+        stations.extend(
+            (1..=samples).map(|n| piece.from + n as f64 * BLEND_SAMPLE).filter(|&s| s < piece.to && blending(s)),
+        );
+        // Where a blend ends inside the piece.
+        stations.extend(
+            jumps
+                .iter()
+                .filter(|j| j.piece <= k)
+                .map(|j| piece.from + j.at + j.length - piece.base)
+                .filter(|&s| s > piece.from && s < piece.to),
+        );
+        stations.sort_by(f64::total_cmp);
+        for s in stations {
+            let d = lateral(k, piece.base + (s - piece.from));
+            pts.push(c.point_at(s) + crate::geometry::left_normal(c.tangent_at(s)) * d);
+        }
     }
     Polyline::new(pts).unwrap_or_else(|| map.lanes[route[0]].centerline.clone())
 }
 
 /// Where a lane change on the route starts, ahead of where the route enters the lane [m].
 pub const LANE_CHANGE_START: f64 = 10.0;
-/// How long a lane change on the route takes [m] (3 s at 13 m/s).
+/// How long a lane change on the route takes [s] (at the ego's initial speed).
+pub const LANE_CHANGE_TIME: f64 = 3.0;
+/// The shortest lane change on the route where the road allows it [m] (3 s at 13 m/s).
 pub const LANE_CHANGE_LENGTH: f64 = 40.0;
+/// The shortest lane change on the route where the lane being left ends soon [m].
+pub const LANE_CHANGE_MIN: f64 = 15.0;
+/// Spacing of the reference's points along a lane change [m].
+const BLEND_SAMPLE: f64 = 2.0;

@@ -314,7 +314,7 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, duration: f64, src: &Source) -> 
             _ => straightest(map, start, reach.max(300.0)),
         }
     };
-    let reference = route_reference(map, &route, pos);
+    let reference = route_reference(map, &route, pos, e.v.max(e.desired_speed));
     route_length(src, &f("route"), &reference)?;
     let target = goal.as_ref().map_or(0, |g| goal_target(map, &route, g));
     let station = goal.as_ref().and_then(|g| goal_station(map, &route, &reference, &g.states[target]));

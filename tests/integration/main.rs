@@ -15,4 +15,5 @@ mod reference;
 mod replay;
 mod risk;
 mod risk_eval;
+mod routing;
 mod safety;

@@ -301,7 +301,7 @@ fn ego(
         }
         None => straightest(map, candidates[0], reach.max(300.0)),
     };
-    let reference = route_reference(map, &route, pos);
+    let reference = route_reference(map, &route, pos, raw.v.max(params.default_speed));
     // Where no lane on the route has set a limit yet, the ego keeps its initial speed, at least
     // the default; the lanes' limits hold from where the route enters them.
     let (speed, why) = if raw.v >= params.default_speed {
