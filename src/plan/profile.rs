@@ -11,6 +11,8 @@ use crate::scene::Map;
 const STEP: f64 = 1.0;
 /// How far the drivable extents are searched [m].
 const REACH: f64 = 15.0;
+/// How far inside the reference's end its last extents are taken [m].
+const END_INSET: f64 = 0.05;
 
 /// The route profile.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -65,8 +67,12 @@ impl RouteProfile {
             (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
         for k in 0..n {
             let s = (k as f64 * STEP).min(reference.length());
-            let p = reference.point_at(s);
-            let nrm = left_normal(reference.tangent_at(s));
+            // The last station a little inside the reference: where the map ends with it, its
+            // very end lies on the drivable area's edge, and the extents found there (none) would
+            // hold beyond the end as a wall.
+            let inside = s.min(reference.length() - END_INSET).max(0.0);
+            let p = reference.point_at(inside);
+            let nrm = left_normal(reference.tangent_at(inside));
             if map.is_empty() {
                 left.push(f64::INFINITY);
                 right.push(f64::NEG_INFINITY);

@@ -90,3 +90,15 @@ fn two_lane_changes_in_a_row_overlap_without_a_jump() {
     let steepest = r.points().windows(2).map(|w| (w[1].y - w[0].y) / (w[1].x - w[0].x)).fold(0.0, f64::max);
     assert!(steepest < 0.35, "lateral slope {steepest}");
 }
+
+#[test]
+fn where_the_map_ends_with_the_reference_its_last_extents_hold_beyond_it() {
+    // The lane ends where the reference does: the end lies on the drivable area's edge, yet the
+    // corridor there and beyond is the lane's width, not closed to nothing.
+    let map = Map { lanes: vec![lane("0", 0.0, 0.0, 100.0)], ..Map::default() };
+    let p = planner::plan::profile::RouteProfile::new(&map, &map.lanes[0].centerline, &[], true, 2.5, 1.5);
+    for s in [99.0, 100.0, 103.0] {
+        let (l, r) = p.extents(s);
+        assert!((l - 1.75).abs() < 0.02 && (r + 1.75).abs() < 0.02, "at {s}: {l} {r}");
+    }
+}
