@@ -85,7 +85,11 @@ impl AgentField {
     }
 }
 
+/// The road term of a field, shared between the fields of one ego's closed loop.
+pub type Road = Option<std::sync::Arc<RpfField>>;
+
 /// What the ego contributes to the road field: its route and reference path.
+#[derive(Debug, Clone, Copy)]
 pub struct EgoRoute<'a> {
     pub route: &'a [usize],
     pub reference: &'a Polyline,
@@ -96,7 +100,7 @@ pub struct EgoRoute<'a> {
 pub struct Field {
     pub agents: Vec<AgentField>,
     /// The road term; `None` without a map or under the "without RPF" ablation.
-    pub road: Option<RpfField>,
+    pub road: Road,
     /// Point-query acceleration, built on the first whole-scene query.
     index: std::sync::OnceLock<PointIndex>,
 }
@@ -152,6 +156,23 @@ impl Field {
         ego: Option<EgoRoute<'_>>,
         cfg: &Config,
     ) -> Field {
+        Field::build_on(Field::road_for(map, ego, cfg), agents, predictions, cfg)
+    }
+
+    /// The road term of `map` seen from `ego`'s route (none without a route or a map, or under
+    /// the "without RPF" ablation). It depends on neither time nor traffic: a closed loop builds
+    /// it once and shares it between its fields ([`Field::build_on`]).
+    pub fn road_for(map: &Map, ego: Option<EgoRoute<'_>>, cfg: &Config) -> Road {
+        match ego {
+            Some(e) if !cfg.field.ablation.no_rpf && !map.is_empty() => {
+                Some(std::sync::Arc::new(RpfField::new(map, e.route, e.reference, &cfg.field.rpf)))
+            }
+            _ => None,
+        }
+    }
+
+    /// As [`Field::build`], on a road term already built ([`Field::road_for`]).
+    pub fn build_on(road: Road, agents: &[crate::scene::Agent], predictions: &[Prediction], cfg: &Config) -> Field {
         let maf = cfg.effective_maf();
         let ab = &cfg.field.ablation;
         let fields = predictions
@@ -167,10 +188,6 @@ impl Field {
                 AgentField { agent: pr.agent, id: a.id.clone(), class: a.class, component }
             })
             .collect();
-        let road = match ego {
-            Some(e) if !ab.no_rpf && !map.is_empty() => Some(RpfField::new(map, e.route, e.reference, &cfg.field.rpf)),
-            _ => None,
-        };
         Field { agents: fields, road, index: std::sync::OnceLock::new() }
     }
 

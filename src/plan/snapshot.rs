@@ -6,7 +6,7 @@ use std::sync::Arc;
 use super::model::Input;
 use super::obstacles::Obstacles;
 use crate::config::Config;
-use crate::field::Field;
+use crate::field::{Field, Road};
 use crate::geometry::{Aabb, Vec2};
 use crate::predict::{predict_all, FilePredictions, Prediction};
 use crate::scene::{Agent, Ego, Map, Scenario, VehicleState};
@@ -36,15 +36,23 @@ impl Perception {
         cfg: &Config,
         file: Option<&FilePredictions>,
     ) -> Perception {
-        Perception::observe_for(&scenario.map, &scenario.ego, agents, t, cfg, file, None)
+        let road = Perception::road(&scenario.map, &scenario.ego, cfg);
+        Perception::observe_for(&scenario.map, &road, agents, t, cfg, file, None)
     }
 
-    /// As [`Perception::observe`], for `ego` on `map`; `near`, when given, is where the ego can
+    /// The road term of the fields `ego` observes on `map` (see [`Field::road_for`]): built once
+    /// per ego and passed to each [`Perception::observe_for`].
+    pub fn road(map: &Map, ego: &Ego, cfg: &Config) -> Road {
+        Field::road_for(map, Some(crate::field::EgoRoute { route: &ego.route, reference: &ego.reference }), cfg)
+    }
+
+    /// As [`Perception::observe`], on `map` with the observing ego's road term `road`
+    /// ([`Perception::road`]); `near`, when given, is where the ego can
     /// be within the horizon, and the field's point queries are indexed over it only (the same
     /// values, faster to build on a large scene; see [`Field::prepare_point_queries_within`]).
     pub fn observe_for(
         map: &Map,
-        ego: &Ego,
+        road: &Road,
         agents: &[Agent],
         t: f64,
         cfg: &Config,
@@ -63,8 +71,7 @@ impl Perception {
             agents
         };
         let predictions = predict_all(map, agents, t, &cfg.prediction, file);
-        let route = crate::field::EgoRoute { route: &ego.route, reference: &ego.reference };
-        let field = Field::build(map, agents, &predictions, Some(route), cfg);
+        let field = Field::build_on(road.clone(), agents, &predictions, cfg);
         match near {
             Some(w) => field.prepare_point_queries_within(w),
             None => field.prepare_point_queries(),

@@ -114,13 +114,23 @@ pub fn field_frames(
     every: usize,
 ) -> Vec<(usize, Vec<f64>)> {
     let mut scratch = Scratch::default();
+    // The road term, built once where a step needs a fresh perception.
+    let road = std::cell::OnceCell::new();
     let mut out = Vec::new();
     for k in (0..trace.steps.len()).step_by(every.max(1)) {
         let fresh;
         let p = match trace.perception_at(k) {
             Some(p) => p,
             None => {
-                fresh = Perception::observe(scenario, &scenario.agents, trace.steps[k].t, cfg, None);
+                fresh = Perception::observe_for(
+                    &scenario.map,
+                    road.get_or_init(|| Perception::road(&scenario.map, &scenario.ego, cfg)),
+                    &scenario.agents,
+                    trace.steps[k].t,
+                    cfg,
+                    None,
+                    None,
+                );
                 &fresh
             }
         };

@@ -39,6 +39,8 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
         VisibilityShape::Exact => Shape::Exact,
     };
     let mut scratch = Scratch::default();
+    // The road term, built once where a step needs a fresh perception.
+    let road = std::cell::OnceCell::new();
     trace
         .steps
         .iter()
@@ -60,7 +62,15 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
             let perception = match trace.perception_at(k) {
                 Some(p) if s.since_plan.abs() < 1e-9 => p,
                 _ => {
-                    fresh = Perception::observe(scenario, &scenario.agents, s.t, cfg, None);
+                    fresh = Perception::observe_for(
+                        &scenario.map,
+                        road.get_or_init(|| Perception::road(&scenario.map, &scenario.ego, cfg)),
+                        &scenario.agents,
+                        s.t,
+                        cfg,
+                        None,
+                        None,
+                    );
                     &fresh
                 }
             };

@@ -15,6 +15,7 @@ use super::trace::{StepLog, Trace};
 use crate::config::{Config, VehicleParams};
 use crate::contact;
 use crate::error::InputError;
+use crate::field::Road;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
 use crate::plan::{Perception, Plan, Planner, Snapshot};
 use crate::scene::{Agent, AgentClass, AgentState, Ego, Scenario, Track};
@@ -52,6 +53,8 @@ pub struct ClosedLoop<'a> {
     cfg: &'a Config,
     opts: ReplayOptions,
     planner: Planner,
+    /// The road term of this ego's fields, built once.
+    road: Road,
     model: Bicycle,
     vehicle: VehicleParams,
     x: State,
@@ -114,6 +117,7 @@ impl<'a> ClosedLoop<'a> {
             model: *planner.model(),
             vehicle: planner.vehicle().clone(),
             planner,
+            road: Perception::road(&scenario.map, ego, cfg),
             x: to_state(&ego.start),
             u_prev: Input::zeros(),
             current: None,
@@ -221,7 +225,7 @@ impl<'a> ClosedLoop<'a> {
             let clock = Instant::now();
             let near = Perception::reach(&state, self.ego, self.cfg);
             let perception =
-                Arc::new(Perception::observe_for(&scenario.map, self.ego, &agents, t, self.cfg, None, Some(near)));
+                Arc::new(Perception::observe_for(&scenario.map, &self.road, &agents, t, self.cfg, None, Some(near)));
             let snap = Snapshot { t, state, u_prev: self.u_prev, perception: &perception };
             let warm = self.current.as_ref().map(|cur| shifted(&cur.plan, t - cur.t, p.dt));
             let mut plan = self.planner.plan(&snap, warm.as_deref());
