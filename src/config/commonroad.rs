@@ -19,13 +19,15 @@ pub struct CommonRoadParams {
     /// Default 10 (our choice: an urban 36 km/h).
     pub default_speed: f64,
     /// Longest replay of a scenario [s]: it ends at the goal, at the end of the goal's time window or
-    /// of the recording, and at most after this (longer when a goal window opens later). Default 30.
+    /// of the recording, and at most after this (longer when a goal window opens later). Default 60
+    /// (a run ends at its goal, so this binds only where the goal is missed or far: 30 cut
+    /// ZAM_ACC-1_1's 55 s window to a goal 725 m away).
     pub max_duration: f64,
 }
 
 impl Default for CommonRoadParams {
     fn default() -> Self {
-        CommonRoadParams { vehicle_type: 2, cost_function: "JB1".into(), default_speed: 10.0, max_duration: 30.0 }
+        CommonRoadParams { vehicle_type: 2, cost_function: "JB1".into(), default_speed: 10.0, max_duration: 60.0 }
     }
 }
 
