@@ -73,9 +73,11 @@ fn benches(c: &mut Criterion) {
         let path = format!("{}/../shared/data/commonroad/corpus/{name}.xml", env!("CARGO_MANIFEST_DIR"));
         let sc = planner::io::scenario::load(std::path::Path::new(&path)).expect("bench scenario");
         let mut planner = Planner::new(&sc.ego, &sc.map, &cfg);
+        // The road term is built once per ego, as the closed loop does.
+        let road = Perception::road(&sc.map, &sc.ego, &cfg);
         let perceive = |t: f64, state: &planner::scene::VehicleState| {
             let near = Perception::reach(state, &sc.ego, &cfg);
-            Perception::observe_for(&sc.map, &sc.ego, &sc.agents, t, &cfg, None, Some(near))
+            Perception::observe_for(&sc.map, &road, &sc.agents, t, &cfg, None, Some(near))
         };
         let perception = perceive(0.0, &sc.ego.start);
         let snap0 = Snapshot { t: 0.0, state: sc.ego.start, u_prev: Input::zeros(), perception: &perception };
