@@ -83,6 +83,16 @@ impl AgentField {
     pub fn is_vrf(&self) -> bool {
         matches!(self.component, Component::Vrf(_))
     }
+
+    /// Whether the field can be non-zero somewhere in `area`: a motion-aware field where a
+    /// mode's tube (its cutoff included) meets it; a VRU's field everywhere (its kernel has no
+    /// cutoff).
+    pub fn reaches(&self, area: &Aabb) -> bool {
+        match &self.component {
+            Component::Maf(modes) => modes.iter().any(|m| m.tube.aabb().meets(area)),
+            Component::Vrf(_) => true,
+        }
+    }
 }
 
 /// The road term of a field, shared between the fields of one ego's closed loop.

@@ -36,9 +36,9 @@ pub struct Obstacles {
 }
 
 impl Obstacles {
-    pub fn from_predictions(
+    pub fn from_predictions<'a>(
         agents: &[Agent],
-        predictions: &[Prediction],
+        predictions: impl IntoIterator<Item = &'a Prediction>,
         steps: usize,
         dt: f64,
         min_probability: f64,

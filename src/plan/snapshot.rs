@@ -71,14 +71,30 @@ impl Perception {
             agents
         };
         let predictions = predict_all(map, agents, t, &cfg.prediction, file);
-        let field = Field::build_on(road.clone(), agents, &predictions, cfg);
+        let mut field = Field::build_on(road.clone(), agents, &predictions, cfg);
+        // Only agents that can matter within the horizon enter the field and the constraints:
+        // where the ego cannot be, a field term is zero and a keep-out circle never binds, so
+        // leaving out the agents that reach nowhere near it changes no value.
+        let reaches = |pr: &&Prediction| near.is_none_or(|w| Perception::predicted_near(pr, &agents[pr.agent], &w));
+        if let Some(w) = near {
+            field.agents.retain(|a| a.reaches(&w));
+        }
         match near {
             Some(w) => field.prepare_point_queries_within(w),
             None => field.prepare_point_queries(),
         }
         let p = &cfg.plan;
-        let obstacles = Obstacles::from_predictions(agents, &predictions, p.steps, p.dt, p.collision_min_probability);
+        let relevant = predictions.iter().filter(reaches);
+        let obstacles = Obstacles::from_predictions(agents, relevant, p.steps, p.dt, p.collision_min_probability);
         Perception { t, predictions, field: Arc::new(field), obstacles }
+    }
+
+    /// Whether prediction `pr` of `agent` comes near `area`: the box around all its modes'
+    /// points, grown by the agent's length plus width (its own extent and the interpolation
+    /// between points), meets it.
+    fn predicted_near(pr: &Prediction, agent: &Agent, area: &Aabb) -> bool {
+        let points = pr.modes.iter().flat_map(|m| m.points.iter().map(|q| q.pos)).chain([pr.state.pos]);
+        Aabb::of(points).expanded(agent.length + agent.width).meets(area)
     }
 
     /// Where `ego`'s footprint can be within the planning horizon from `state`, with room to

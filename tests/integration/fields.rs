@@ -335,6 +335,44 @@ fn a_windowed_point_index_gives_the_same_field_everywhere() {
 }
 
 #[test]
+fn only_agents_that_can_reach_the_ego_within_the_horizon_enter_its_perception() {
+    use planner::plan::Perception;
+    let cfg = Config::default();
+    for name in ["multi_lane", "cut_in"] {
+        let mut sc = scenario(name);
+        // A copy of the first car 2 km down the road: nowhere near the ego within the horizon.
+        let mut far = sc.agents.iter().find(|a| !a.class.is_vru()).unwrap().clone();
+        far.id = "far".into();
+        for s in &mut far.track.states {
+            s.pos += v2(2000.0, 0.0);
+        }
+        sc.agents.push(far);
+        let far = sc.agents.len() - 1;
+        let road = Perception::road(&sc.map, &sc.ego, &cfg);
+        let whole = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, None);
+        let near = Perception::reach(&sc.ego.start, &sc.ego, &cfg);
+        let cut = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, Some(near));
+        // Everyone is predicted; the far car enters neither the field nor the keep-out circles.
+        assert_eq!(cut.predictions.len(), whole.predictions.len());
+        let in_field = |p: &Perception| p.field.agents.iter().any(|a| a.agent == far);
+        let circles = |p: &Perception| p.obstacles.steps.iter().flatten().any(|c| c.agent == far);
+        assert!(in_field(&whole) && circles(&whole), "{name}");
+        assert!(!in_field(&cut) && !circles(&cut), "{name}");
+        assert_eq!(cut.field.agents.len(), whole.field.agents.len() - 1, "{name}: only the far car is left out");
+        // Where the ego can be, the field is the same.
+        let grid = Grid::centred(sc.ego.start_centre(), 80.0, 40.0, 0.5);
+        for k in 0..grid.len() {
+            let p = grid.center(k % grid.nx, k / grid.nx);
+            assert_eq!(
+                whole.field.value_grad_split_at(p, None),
+                cut.field.value_grad_split_at(p, None),
+                "{name} at {p:?}"
+            );
+        }
+    }
+}
+
+#[test]
 fn scene_gradient_matches_finite_differences() {
     let (sc, f) = scene_field("pedestrian_crosswalk", &Config::default());
     let mut rng = Rng::new(4);
