@@ -73,8 +73,9 @@ struct DumpedProblem<'a> {
     /// comfortably from a start above them).
     desired_per_state: Vec<f64>,
     speed_ceiling: Vec<f64>,
-    /// Per state, the speed a start above the route's speed limits has come down to at
-    /// `comfort_decel` (the speed reference is capped by `max(limit_cap(s), this)`).
+    /// Per state, the speed a start above the route's speed limits or curve caps has come down
+    /// to at `comfort_decel` (the speed reference is capped by `max(limit_cap(s), this)` and
+    /// `max(speed_cap(s), this)`).
     limit_floor_per_state: Vec<f64>,
     weights: &'a planner::config::PlanParams,
     /// The planner's limits (the config's, tightened by the vehicle's own).

@@ -201,8 +201,8 @@ class Nlp:
 
     def step(self, x, desired, floor):
         """Footprint risk, lateral offset, heading error, speed reference, corridor of a state
-        whose speed reference before the caps is `desired`, above the speed limits' cap down to
-        `floor`."""
+        whose speed reference before the caps is `desired`, above the speed limits' and the
+        curves' caps down to `floor`."""
         P, w = self.P, self.P.w
         c, s_ = ca.cos(x[2]), ca.sin(x[2])
         vals = []
@@ -219,7 +219,7 @@ class Nlp:
         ch, sh = self.cos(centre), self.sin(centre)
         herr = ca.atan2(s_ * ch - c * sh, c * ch + s_ * sh)
         st = ca.fmin(ca.fmax(self.s(centre), 0.0), self.s_max)
-        v_ref = ca.fmin(ca.fmin(self.vcap(st), ca.fmax(self.lcap(st), floor)), desired)
+        v_ref = ca.fmin(ca.fmin(ca.fmax(self.vcap(st), floor), ca.fmax(self.lcap(st), floor)), desired)
         return risk, e, herr, v_ref, self.lo(st), self.hi(st)
 
     def limits(self, x, terms, ceiling):
