@@ -272,8 +272,8 @@ fn shortest_route(map: &Map, start: usize, goal_lanes: &[usize]) -> Option<Vec<u
 /// width to zero with a smootherstep (zero slope and curvature at both ends) over the lane
 /// change's length: [`LANE_CHANGE_TIME`] at `speed`, at least [`LANE_CHANGE_LENGTH`], at most
 /// what the lane being left has left where it ends (but at least [`LANE_CHANGE_MIN`]) and what
-/// the route has left. Two changes in a row overlap smoothly; the blend follows the target lane and its
-/// successors, bends included.
+/// the route has left. Two changes in a row overlap smoothly; the blend follows the target lane
+/// and its successors, bends included.
 pub fn route_reference(map: &Map, route: &[usize], ego: Vec2, speed: f64) -> Polyline {
     struct Piece {
         lane: usize,
@@ -290,6 +290,16 @@ pub fn route_reference(map: &Map, route: &[usize], ego: Vec2, speed: f64) -> Pol
         /// Lateral offset of the lane left, seen from the lane entered [m].
         offset: f64,
         length: f64,
+    }
+    impl Jump {
+        /// The part of the jump's offset still applied at `at` along piece `piece` (one minus a
+        /// smootherstep), or None outside its blend.
+        fn remaining(&self, piece: usize, at: f64) -> Option<f64> {
+            (piece >= self.piece && at >= self.at && at < self.at + self.length).then(|| {
+                let u = (at - self.at) / self.length;
+                1.0 - u * u * u * (u * (u * 6.0 - 15.0) + 10.0)
+            })
+        }
     }
     let desired = LANE_CHANGE_LENGTH.max(LANE_CHANGE_TIME * speed.max(0.0));
     let (mut pieces, mut jumps): (Vec<Piece>, Vec<Jump>) = (Vec::new(), Vec::new());
@@ -326,23 +336,12 @@ pub fn route_reference(map: &Map, route: &[usize], ego: Vec2, speed: f64) -> Pol
     for j in &mut jumps {
         j.length = j.length.min(base - j.at).max(0.0);
     }
-    let lateral = |piece: usize, at: f64| -> f64 {
-        jumps
-            .iter()
-            .filter(|j| j.piece <= piece && at >= j.at && at < j.at + j.length)
-            .map(|j| {
-                let u = (at - j.at) / j.length;
-                j.offset * (1.0 - u * u * u * (u * (u * 6.0 - 15.0) + 10.0))
-            })
-            .sum()
-    };
     let mut pts: Vec<Vec2> = Vec::new();
     for (k, piece) in pieces.iter().enumerate() {
         let c = &map.lanes[piece.lane].centerline;
-        let blending = |s: f64| {
-            let at = piece.base + (s - piece.from);
-            jumps.iter().any(|j| j.piece <= k && at >= j.at && at < j.at + j.length)
-        };
+        // Where station `s` of the piece's lane lies along the pieces.
+        let along = |s: f64| piece.base + (s - piece.from);
+        let blending = |s: f64| jumps.iter().any(|j| j.remaining(k, along(s)).is_some());
         let mut stations: Vec<f64> = std::iter::once(piece.from)
             .chain(c.stations().iter().copied().filter(|&s| s > piece.from && s < piece.to))
             .chain(std::iter::once(piece.to))
@@ -361,7 +360,7 @@ pub fn route_reference(map: &Map, route: &[usize], ego: Vec2, speed: f64) -> Pol
         );
         stations.sort_by(f64::total_cmp);
         for s in stations {
-            let d = lateral(k, piece.base + (s - piece.from));
+            let d: f64 = jumps.iter().filter_map(|j| j.remaining(k, along(s)).map(|w| j.offset * w)).sum();
             pts.push(c.point_at(s) + crate::geometry::left_normal(c.tangent_at(s)) * d);
         }
     }

@@ -38,4 +38,4 @@ pub use guess::SpeedTarget;
 pub use planner::Planner;
 pub use problem::Problem;
 pub use scp::{Plan, PlanStatus};
-pub use snapshot::{Perception, Snapshot};
+pub use snapshot::{Observer, Perception, Snapshot};

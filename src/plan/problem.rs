@@ -171,17 +171,16 @@ impl Problem<'_> {
     /// by the speed limits (lowered ahead of a lower one), each approached comfortably from a
     /// start above it.
     pub fn v_ref(&self, k: usize, s: f64) -> (f64, f64) {
-        let (cap, slope) = self.profile.speed_cap_slope(s, self.road_closed);
         // A speed limit or a curve's cap the ego starts above is approached comfortably, as
         // `max_speed` is: the curve's lateral acceleration stays within the vehicle's hard
         // bound (the steering bound), and a start above a cap read from a lane's wiggles no
         // longer brakes at the limit (DEU_MerzenichRather-2_8814400 at 36 m/s).
-        let (limit, limit_slope) = self.profile.limit_cap_slope(s);
         let floor = self.comfortable(k, 0.0);
-        let limit = if floor > limit { (floor, 0.0) } else { (limit, limit_slope) };
-        let others = (self.v_desired(k), 0.0);
-        let curve = if floor > cap { (floor, 0.0) } else { (cap, slope) };
-        [curve, limit, others].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a })
+        let floored = |(v, dv): (f64, f64)| if floor > v { (floor, 0.0) } else { (v, dv) };
+        let curve = floored(self.profile.speed_cap_slope(s, self.road_closed));
+        let limit = floored(self.profile.limit_cap_slope(s));
+        let lowest = |a: (f64, f64), b: (f64, f64)| if b.0 < a.0 { b } else { a };
+        [curve, limit, (self.v_desired(k), 0.0)].into_iter().fold((f64::INFINITY, 0.0), lowest)
     }
 
     /// The optimiser's lower bound on the acceleration: `vehicle.min_accel`, or no harder than

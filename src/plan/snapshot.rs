@@ -75,7 +75,7 @@ impl Perception {
         // Only agents that can matter within the horizon enter the field and the constraints:
         // where the ego cannot be, a field term is zero and a keep-out circle never binds, so
         // leaving out the agents that reach nowhere near it changes no value.
-        let reaches = |pr: &&Prediction| near.is_none_or(|w| Perception::predicted_near(pr, &agents[pr.agent], &w));
+        let near_ego = |pr: &&Prediction| near.is_none_or(|w| Perception::predicted_near(pr, &agents[pr.agent], &w));
         if let Some(w) = near {
             field.agents.retain(|a| a.reaches(&w));
         }
@@ -84,7 +84,7 @@ impl Perception {
             None => field.prepare_point_queries(),
         }
         let p = &cfg.plan;
-        let relevant = predictions.iter().filter(reaches);
+        let relevant = predictions.iter().filter(near_ego);
         let obstacles = Obstacles::from_predictions(agents, relevant, p.steps, p.dt, p.collision_min_probability);
         Perception { t, predictions, field: Arc::new(field), obstacles }
     }
@@ -112,6 +112,27 @@ impl Perception {
     /// Where agent `i` (scenario index) was observed, if it was.
     pub fn position(&self, agent: usize) -> Option<Vec2> {
         self.predictions.iter().find(|p| p.agent == agent).map(|p| p.state.pos)
+    }
+}
+
+/// Fresh perceptions of a scenario's own agents from its ego, for the steps of a trace that kept
+/// none: the road term is built at the first and shared by the others.
+pub struct Observer<'a> {
+    scenario: &'a Scenario,
+    cfg: &'a Config,
+    road: std::cell::OnceCell<Road>,
+}
+
+impl<'a> Observer<'a> {
+    pub fn new(scenario: &'a Scenario, cfg: &'a Config) -> Self {
+        Observer { scenario, cfg, road: std::cell::OnceCell::new() }
+    }
+
+    /// The perception at `t` (as [`Perception::observe`] of the scenario's agents).
+    pub fn at(&self, t: f64) -> Perception {
+        let sc = self.scenario;
+        let road = self.road.get_or_init(|| Perception::road(&sc.map, &sc.ego, self.cfg));
+        Perception::observe_for(&sc.map, road, &sc.agents, t, self.cfg, None, None)
     }
 }
 

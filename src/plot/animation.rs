@@ -12,7 +12,7 @@ use super::{class_color, color_scale, drivable_mask};
 use crate::config::Config;
 use crate::field::{Grid, Layers, Scratch};
 use crate::geometry::{Aabb, Vec2};
-use crate::plan::Perception;
+use crate::plan::Observer;
 use crate::scene::Scenario;
 use crate::sim::Trace;
 
@@ -114,23 +114,14 @@ pub fn field_frames(
     every: usize,
 ) -> Vec<(usize, Vec<f64>)> {
     let mut scratch = Scratch::default();
-    // The road term, built once where a step needs a fresh perception.
-    let road = std::cell::OnceCell::new();
+    let observer = Observer::new(scenario, cfg);
     let mut out = Vec::new();
     for k in (0..trace.steps.len()).step_by(every.max(1)) {
         let fresh;
         let p = match trace.perception_at(k) {
             Some(p) => p,
             None => {
-                fresh = Perception::observe_for(
-                    &scenario.map,
-                    road.get_or_init(|| Perception::road(&scenario.map, &scenario.ego, cfg)),
-                    &scenario.agents,
-                    trace.steps[k].t,
-                    cfg,
-                    None,
-                    None,
-                );
+                fresh = observer.at(trace.steps[k].t);
                 &fresh
             }
         };

@@ -22,7 +22,7 @@ use serde_json::{json, Value};
 use crate::config::Config;
 use crate::field::{Grid, Layers, Scratch};
 use crate::geometry::Vec2;
-use crate::plan::Perception;
+use crate::plan::{Observer, Perception};
 use crate::scene::Scenario;
 use crate::sim::Trace;
 
@@ -170,8 +170,7 @@ pub fn write(path: &Path, scenario: &Scenario, trace: &Trace, cfg: &Config) -> a
     };
     put(&mut w, "/map", 0.0, &map_update(scenario))?;
     let mut scratch = Scratch::default();
-    // The road term, built once where a step needs a fresh perception.
-    let road = std::cell::OnceCell::new();
+    let observer = Observer::new(scenario, cfg);
     let every = field_every(trace.dt);
     for (k, s) in trace.steps.iter().enumerate() {
         let t = s.t;
@@ -203,15 +202,7 @@ pub fn write(path: &Path, scenario: &Scenario, trace: &Trace, cfg: &Config) -> a
             let p = match trace.perception_at(k) {
                 Some(p) => p,
                 None => {
-                    fresh = Perception::observe_for(
-                        &scenario.map,
-                        road.get_or_init(|| Perception::road(&scenario.map, &scenario.ego, cfg)),
-                        &scenario.agents,
-                        t,
-                        cfg,
-                        None,
-                        None,
-                    );
+                    fresh = observer.at(t);
                     &fresh
                 }
             };

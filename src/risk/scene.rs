@@ -8,7 +8,7 @@ use crate::config::{Config, ScoreVariant, VisibilityShape};
 use crate::contact::Box2;
 use crate::field::maf::ModeField;
 use crate::field::{Grid, Scratch};
-use crate::plan::Perception;
+use crate::plan::Observer;
 use crate::predict::{Mode, ModePoint};
 use crate::scene::Scenario;
 use crate::sim::Trace;
@@ -39,8 +39,7 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
         VisibilityShape::Exact => Shape::Exact,
     };
     let mut scratch = Scratch::default();
-    // The road term, built once where a step needs a fresh perception.
-    let road = std::cell::OnceCell::new();
+    let observer = Observer::new(scenario, cfg);
     trace
         .steps
         .iter()
@@ -62,15 +61,7 @@ pub fn identify(scenario: &Scenario, cfg: &Config, trace: &Trace) -> Vec<FrameRi
             let perception = match trace.perception_at(k) {
                 Some(p) if s.since_plan.abs() < 1e-9 => p,
                 _ => {
-                    fresh = Perception::observe_for(
-                        &scenario.map,
-                        road.get_or_init(|| Perception::road(&scenario.map, &scenario.ego, cfg)),
-                        &scenario.agents,
-                        s.t,
-                        cfg,
-                        None,
-                        None,
-                    );
+                    fresh = observer.at(s.t);
                     &fresh
                 }
             };
