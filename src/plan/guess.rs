@@ -17,6 +17,8 @@ pub enum SpeedTarget {
     Fraction(f64),
     /// Brake to a stop at the fallback deceleration.
     Brake,
+    /// Brake to a stop at the planned deceleration limit (an emergency).
+    BrakeHard,
     /// Come to a stop within this distance [m].
     StopWithin(f64),
 }
@@ -31,6 +33,18 @@ impl Problem<'_> {
     /// The route follower on the reference shifted `offset` metres to the left (negative: to
     /// the right), which pure pursuit joins over its look-ahead.
     pub fn follow_offset_route(&self, target: SpeedTarget, offset: f64) -> Vec<Input> {
+        self.pursue(target, offset, FOLLOW_LOOK_AHEAD)
+    }
+
+    /// An evasive manoeuvre: braking hard onto the reference shifted `offset` metres to the left,
+    /// joined over a look-ahead of [`SWERVE_LOOK_AHEAD`] seconds.
+    pub fn swerve(&self, offset: f64) -> Vec<Input> {
+        self.pursue(SpeedTarget::BrakeHard, offset, SWERVE_LOOK_AHEAD)
+    }
+
+    /// Pure pursuit of the reference shifted `offset` to the left, looking `look_ahead` seconds
+    /// of travel ahead (at least 4 m), with the speed controller of `target`.
+    fn pursue(&self, target: SpeedTarget, offset: f64, look_ahead: f64) -> Vec<Input> {
         let (p, v) = (self.params, self.vehicle);
         let min_accel = self.planned_min_accel();
         let mut x = self.x0;
@@ -40,7 +54,7 @@ impl Problem<'_> {
             let c = self.footprint.center(x[0], x[1], x[YAW]);
             let rp = self.profile.project(c);
             let v_ref = self.v_ref(k, rp.s).0;
-            let look = (2.0 + 0.8 * x[V]).max(4.0);
+            let look = (2.0 + look_ahead * x[V]).max(4.0);
             let reference = &self.profile.reference;
             let goal = reference.point_at(rp.s + look) + left_normal(reference.tangent_at(rp.s + look)) * offset;
             let rel = goal - Vec2::new(x[0], x[1]);
@@ -54,6 +68,7 @@ impl Problem<'_> {
                 SpeedTarget::Desired => (v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Brake => brake(0.0),
+                SpeedTarget::BrakeHard => (-x[V] / p.dt).max(min_accel),
                 SpeedTarget::StopWithin(dist) => {
                     // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
                     let left = (dist - travelled).max(0.0);
@@ -115,6 +130,12 @@ impl Problem<'_> {
 /// side): a local method does not leave the basin of passing through an agent's field in the
 /// ego's lane for the one of swerving around it by itself.
 pub const LATERAL_OFFSETS: [f64; 4] = [1.75, -1.75, 3.5, -3.5];
+
+/// The route followers' look-ahead [s of travel, beyond 2 m].
+const FOLLOW_LOOK_AHEAD: f64 = 0.8;
+/// The evasive manoeuvre's look-ahead [s of travel, beyond 2 m]: half the route follower's, so
+/// that the offset is reached within about the stopping distance.
+const SWERVE_LOOK_AHEAD: f64 = 0.4;
 
 /// Fractions of the desired speed the slower initial guesses follow: a local method does not
 /// find the slower basin of a cost whose risk lies ahead (an intersection, a queue) by itself.

@@ -8,15 +8,23 @@
 //! alternatives do. A plan that touches an agent is replaced by the checked alternative that
 //! touches latest, the gentlest first among equals (one that touches nothing within the
 //! horizon ends the search): the previous plan shifted, braking gently along the plan's own path,
-//! braking along the route, braking hard along the plan's path, speeding up along it (to clear
-//! crossing traffic rather than stop in its path). If none touches later than the plan, the plan
-//! stays, and says so.
+//! braking along the route, braking hard along the plan's path, swerving while braking (onto the
+//! route shifted half a lane and a lane to either side, only where the footprint stays as far
+//! inside the drivable corridor as braking hard keeps it: an obstacle too near to stop for),
+//! speeding up along the plan's path (to clear crossing traffic rather than stop in its path). If
+//! none touches later than the plan, the plan stays, and says so.
 
-use super::guess::SpeedTarget;
+use super::guess::{SpeedTarget, LATERAL_OFFSETS};
+use super::layout::SlackKind;
 use super::model::{to_state, Input, State, V, YAW};
 use super::problem::Problem;
 use super::scp::{Plan, PlanStatus};
+use super::terms::slacks;
 use crate::contact::{overlaps, Box2};
+
+/// A swerve may leave the corridor by this much more than braking hard along the plan's path
+/// does [m] (the corridor's extents are sampled along the route).
+const CORRIDOR_TOLERANCE: f64 = 0.05;
 
 /// Where a trajectory first touches a predicted agent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,6 +61,15 @@ impl Problem<'_> {
 
     /// The plan's steering rates with a constant acceleration `accel` (negative: braking), between
     /// a standstill and the top speed.
+    /// How far the footprint centre of the rollout of `us` leaves the drivable corridor at
+    /// worst within the safety horizon [m].
+    fn corridor_excess(&self, us: &[Input]) -> f64 {
+        let last = ((self.params.safety_horizon / self.params.dt) + 1e-9).floor() as usize;
+        let t = self.evaluate(us.to_vec());
+        let per_step = slacks(self, &t.xs, &t.steps);
+        per_step.iter().take(last + 1).map(|s| s[SlackKind::Corridor.index()]).fold(0.0, f64::max)
+    }
+
     fn along_path(&self, inputs: &[Input], accel: f64) -> Vec<Input> {
         let dt = self.params.dt;
         let top = self.vehicle.max_speed;
@@ -79,17 +96,32 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
     let Some(hit) = problem.first_contact(&xs) else { return plan };
     let inputs = plan.model_inputs();
     let v = problem.vehicle;
-    let mut candidates: Vec<(&str, Vec<Input>)> = Vec::new();
+    // (name, inputs, whether it must stay inside the corridor as braking hard does)
+    let mut candidates: Vec<(String, Vec<Input>, bool)> = Vec::new();
     if let Some(w) = warm.filter(|w| w.len() == problem.n()) {
-        candidates.push(("the previous plan", w.to_vec()));
+        candidates.push(("the previous plan".into(), w.to_vec(), false));
     }
-    candidates.push(("braking gently along the plan's path", problem.along_path(&inputs, -v.comfort_decel)));
-    candidates.push(("braking along the route", problem.follow_route(SpeedTarget::Brake)));
-    candidates.push(("braking hard along the plan's path", problem.along_path(&inputs, v.min_accel)));
-    candidates.push(("speeding up along the plan's path", problem.along_path(&inputs, v.max_accel)));
+    let hard = problem.along_path(&inputs, v.min_accel);
+    let within = problem.corridor_excess(&hard) + CORRIDOR_TOLERANCE;
+    candidates.push((
+        "braking gently along the plan's path".into(),
+        problem.along_path(&inputs, -v.comfort_decel),
+        false,
+    ));
+    candidates.push(("braking along the route".into(), problem.follow_route(SpeedTarget::Brake), false));
+    candidates.push(("braking hard along the plan's path".into(), hard, false));
+    for d in LATERAL_OFFSETS {
+        let side = if d > 0.0 { "left" } else { "right" };
+        let name = format!("swerving {:.2} m to the {side} while braking", d.abs());
+        candidates.push((name, problem.swerve(d), true));
+    }
+    candidates.push(("speeding up along the plan's path".into(), problem.along_path(&inputs, v.max_accel), false));
     let rank = |c: Option<Contact>| c.map_or(usize::MAX, |c| c.step);
-    let mut best: Option<(usize, &str, Vec<Input>)> = None;
-    for (name, us) in candidates {
+    let mut best: Option<(usize, String, Vec<Input>)> = None;
+    for (name, us, in_corridor) in candidates {
+        if in_corridor && problem.corridor_excess(&us) > within {
+            continue;
+        }
         let xs = problem.model.rollout(&problem.x0, &us, p.dt);
         let r = rank(problem.first_contact(&xs));
         if best.as_ref().is_none_or(|b| r > b.0) {

@@ -92,3 +92,25 @@ fn the_keep_out_covers_each_agents_likely_paths_at_their_own_speed_not_the_speed
     all.plan.collision_min_probability = 0.15;
     assert!(boxes(&all) > boxes(&cfg), "{probs:?}");
 }
+
+#[test]
+fn a_standing_truck_too_near_to_stop_for_is_swerved_around_inside_the_road() {
+    // The truck's rear 12 m ahead of the ego's rear axle at 13 m/s: braking at the limit still
+    // touches it, and a neighbouring lane is free.
+    let s = with_truck(18.0, 0.0);
+    let snap = s.snapshot();
+    let problem = s.planner.problem(&snap);
+    let straight = s.planner.score(&snap, &vec![Input::zeros(); problem.n()]).plan;
+    let hard = s.planner.score(&snap, &vec![Input::new(-6.0, 0.0); problem.n()]).plan;
+    assert!(problem.first_contact(&states(&hard)).is_some(), "braking alone touches the truck");
+    let out = checked(&problem, straight, None);
+    assert_eq!(out.status, PlanStatus::SafetyFilter, "{:?}", out.notes);
+    assert_eq!(problem.first_contact(&states(&out)), None, "{:?}", out.notes);
+    assert!(out.notes.iter().any(|n| n.contains("swerving")), "{:?}", out.notes);
+    assert!(out.inputs[0][0] < 0.0 && out.inputs.iter().all(|u| u[0] <= 0.0), "the swerve brakes");
+    // The whole footprint stays on the road.
+    let body = &s.scenario.ego.body;
+    for st in &out.states {
+        assert!(st.pose.corners(body).iter().all(|c| s.scenario.map.is_drivable(*c)), "off the road at {st:?}");
+    }
+}
