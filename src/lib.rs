@@ -12,6 +12,7 @@ pub mod contact;
 pub mod error;
 pub mod field;
 pub mod geometry;
+pub mod hull;
 pub mod io;
 pub mod plan;
 pub mod plot;

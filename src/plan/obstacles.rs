@@ -27,7 +27,8 @@ pub fn cover(length: f64, width: f64) -> (Vec<f64>, f64) {
 
 /// Per plan step k (time k dt), the circles of every agent mode with probability at least
 /// `min_probability` (the most likely mode of each agent always counts), and the boxes they
-/// cover (for the exact check of [`super::safety`]).
+/// cover (for the exact check of [`super::safety`]). Each box is the agent's at that time (an
+/// occupancy set's grows with the time ahead).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Obstacles {
     pub steps: Vec<Vec<Circle>>,
@@ -47,15 +48,24 @@ impl Obstacles {
         let mut boxes = vec![Vec::new(); steps + 1];
         for pr in predictions {
             let a = &agents[pr.agent];
-            let (offsets, r) = cover(a.length, a.width);
+            let fixed = a.sizes.is_empty().then(|| cover(a.length, a.width));
             let best = pr.modes.iter().map(|m| m.probability).fold(0.0, f64::max);
             for m in pr.modes.iter().filter(|m| m.probability >= min_probability || m.probability >= best) {
                 for (k, (circles, at)) in out.iter_mut().zip(boxes.iter_mut()).enumerate() {
                     let t = k as f64 * dt;
                     let Some((pos, yaw)) = pose_at(m, t, pr.state.yaw) else { continue };
+                    let (length, width) = a.size_at(pr.state.t + t);
+                    let each;
+                    let (offsets, r) = match &fixed {
+                        Some(c) => c,
+                        None => {
+                            each = cover(length, width);
+                            &each
+                        }
+                    };
                     let h = heading(yaw);
-                    circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r, agent: pr.agent }));
-                    at.push((pr.agent, Box2 { c: pos, yaw, length: a.length, width: a.width }));
+                    circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r: *r, agent: pr.agent }));
+                    at.push((pr.agent, Box2 { c: pos, yaw, length, width }));
                 }
             }
         }

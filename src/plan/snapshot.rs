@@ -60,7 +60,9 @@ impl Perception {
         near: Option<Aabb>,
     ) -> Perception {
         // An agent whose box changes along its track (an occupancy set, the file's prediction)
-        // is seen with the box covering its boxes over the horizon.
+        // is predicted by its set, and seen with the box covering its boxes over the horizon.
+        let predictions = predict_all(map, agents, t, &cfg.prediction, file);
+        let own = agents;
         let sized: Vec<Agent>;
         let agents = if agents.iter().any(|a| !a.sizes.is_empty()) {
             let h = cfg.plan.horizon();
@@ -70,7 +72,6 @@ impl Perception {
         } else {
             agents
         };
-        let predictions = predict_all(map, agents, t, &cfg.prediction, file);
         let mut field = Field::build_on(road.clone(), agents, &predictions, cfg);
         // Only agents that can matter within the horizon enter the field and the constraints:
         // where the ego cannot be, a field term is zero and a keep-out circle never binds, so
@@ -85,7 +86,8 @@ impl Perception {
         }
         let p = &cfg.plan;
         let relevant = predictions.iter().filter(near_ego);
-        let obstacles = Obstacles::from_predictions(agents, relevant, p.steps, p.dt, p.collision_min_probability);
+        // The boxes to keep out of are each step's own (an occupancy set's grow with the time ahead).
+        let obstacles = Obstacles::from_predictions(own, relevant, p.steps, p.dt, p.collision_min_probability);
         Perception { t, predictions, field: Arc::new(field), obstacles }
     }
 

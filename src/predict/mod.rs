@@ -110,6 +110,9 @@ pub fn builtin(kind: PredictorKind) -> Box<dyn Predictor + Send + Sync> {
 
 /// Predicts every agent present at `t0`: motorized agents with `params.motorized`, VRUs with
 /// `params.vru`; an external prediction file, when given, takes precedence for the agents it lists.
+/// An agent whose box changes along its track (a CommonRoad occupancy set: the scenario's own
+/// set-based prediction of where the obstacle may be) is predicted by that set (source
+/// `occupancy_set`), as the scenario's checker judges the plan against it.
 pub fn predict_all(
     map: &Map,
     agents: &[Agent],
@@ -126,6 +129,7 @@ pub fn predict_all(
             let state = a.track.state_at(t0)?;
             let (source, modes) = match file.and_then(|f| f.modes_for(&a.id, &ctx, &state)) {
                 Some(modes) => ("file".to_string(), modes),
+                None if !a.sizes.is_empty() => ("occupancy_set".to_string(), oracle::Oracle.predict(&ctx, a)),
                 None => {
                     let p = if a.class.is_vru() { &vru } else { &mot };
                     (p.name().to_string(), p.predict(&ctx, a))

@@ -20,6 +20,7 @@ use parry2d_f64::shape::Cuboid;
 use crate::config::{RiskParams, VisibilityShape};
 use crate::contact::Box2;
 use crate::geometry::{box_corners, cross, v2, wrap_angle, Polygon, Vec2};
+use crate::hull::convex_hull;
 
 use super::boxes::actor_box;
 use super::states::States;
@@ -93,31 +94,6 @@ impl Region {
             }
         }
     }
-}
-
-/// The convex hull, counter-clockwise without collinear points (Andrew's monotone chain).
-fn convex_hull(mut p: Vec<Vec2>) -> Vec<Vec2> {
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    p.dedup();
-    if p.len() < 3 {
-        return p;
-    }
-    let mut hull: Vec<Vec2> = Vec::with_capacity(p.len() + 1);
-    for pass in 0..2 {
-        let start = hull.len();
-        let points: Box<dyn Iterator<Item = &Vec2>> =
-            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
-        for &q in points {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 1] - hull[hull.len() - 2], q - hull[hull.len() - 2]) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
-    hull
 }
 
 impl Camera {

@@ -440,3 +440,29 @@ fn replay_command_writes_a_solution_file() {
     assert_eq!(time(&states[0]), "0");
     assert_eq!(time(states.last().unwrap()), last_step.to_string());
 }
+
+#[test]
+fn an_occupancy_set_is_the_obstacles_prediction_and_its_keep_out_boxes_grow_with_it() {
+    // USA_Lanker-1_1_S-1: car 1216 is given as a set-based prediction whose occupancies widen
+    // towards the ego's lane. It is predicted by the set itself (not a lane-following guess from
+    // its first state), each step kept out of with that step's box, the smallest box covering
+    // the occupancy: at step 2 a 12.8 m^2 polygon (the principal-axis box was 19.2 m^2).
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_Lanker-1_1_S-1.xml");
+    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let i = s.agents.iter().position(|a| a.id == "1216").unwrap();
+    let a = &s.agents[i];
+    let (l2, w2) = a.size_at(0.2);
+    assert!(l2 * w2 < 1.15 * 12.83, "{l2} x {w2}");
+    let cfg = Config::default();
+    let seen = planner::plan::snapshot::Perception::observe(&s, &s.agents, 0.0, &cfg, None);
+    let pr = seen.predictions.iter().find(|p| p.agent == i).unwrap();
+    assert_eq!((pr.source.as_str(), pr.modes.len()), ("occupancy_set", 1));
+    for q in &pr.modes[0].points {
+        assert!((q.pos - a.track.state_at(q.t).unwrap().pos).norm() < 1e-9, "follows the set at {}", q.t);
+    }
+    for k in [1, 2, 5] {
+        let (_, b) = seen.obstacles.boxes[k].iter().find(|(j, _)| *j == i).unwrap();
+        let (l, w) = a.size_at(k as f64 * cfg.plan.dt);
+        assert!((b.length - l).abs() < 1e-9 && (b.width - w).abs() < 1e-9, "step {k}: {b:?} against {l} x {w}");
+    }
+}

@@ -345,7 +345,7 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
         let [a, b] = x.interval(o, "time")?.ok_or_else(|| x.err(o, "expected a <time> element"))?;
         let k = ((a + b) / 2.0).round() as i64;
         let pts: Vec<Vec2> = shapes(x, x.req(o, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
-        let (c, yaw, [l, w]) = principal_box(&pts);
+        let (c, yaw, [l, w]) = crate::hull::covering_box(&pts);
         let t = (k - k_ref) as f64 * dt;
         let (length, width) = (Some(l.max(0.1)), Some(w.max(0.1)));
         out.push((k, RawState { t, x: c.x, y: c.y, yaw: Some(yaw), length, width, ..Default::default() }));
@@ -363,27 +363,6 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
         out[i].1.v = Some(if j != i { d.norm() / span } else { 0.0 });
     }
     Ok(out)
-}
-
-/// Centre, principal-axis heading and extents (along, across) of the box covering a point set.
-fn principal_box(pts: &[Vec2]) -> (Vec2, f64, [f64; 2]) {
-    let n = pts.len().max(1) as f64;
-    let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
-    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
-    for p in pts {
-        let d = p - m;
-        sxx += d.x * d.x;
-        syy += d.y * d.y;
-        sxy += d.x * d.y;
-    }
-    let yaw = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-    let (u, w) = (heading(yaw), left_normal(heading(yaw)));
-    let (mut lo, mut hi, mut lo2, mut hi2) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for p in pts {
-        let (a, b) = ((p - m).dot(&u), (p - m).dot(&w));
-        (lo, hi, lo2, hi2) = (lo.min(a), hi.max(a), lo2.min(b), hi2.max(b));
-    }
-    (m + u * ((lo + hi) / 2.0) + w * ((lo2 + hi2) / 2.0), yaw, [hi - lo, hi2 - lo2])
 }
 
 /// The size of the box covering every occupancy of a set (the largest extent along and across
