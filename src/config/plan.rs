@@ -179,12 +179,13 @@ pub struct PlanParams {
     /// Deceleration of the braking fallback [m/s^2]. Default 4.0.
     pub fallback_decel: f64,
     /// The optimiser brakes at most this hard [m/s^2]; harder braking, down to
-    /// `vehicle.min_accel`, is left to the checked safety filter, which brakes hard only where a
-    /// plan would touch an agent within `safety_horizon`; 0 = `vehicle.min_accel` binds. Default 0
-    /// (at 4 on the 126 corpus files: steps braking below -4.05 m/s^2 834 -> 22, 19 of them with
-    /// an agent ahead that needed it, but checker 109 -> 107 and collision files 10 -> 13, all
-    /// recorded agents into the ego; the same with `vehicle.max_speed` 20.001; with
-    /// `safety_horizon` 3 s: checker 106, 16 collision files).
+    /// `vehicle.min_accel`, is left to the checked safety filter, which brakes hard (or swerves
+    /// while braking) only where a plan would touch an agent within `safety_horizon`; 0 =
+    /// `vehicle.min_accel` binds. Default 4.0 (a driver's firm braking; on the 126 corpus files
+    /// against 0: steps braking below -4.05 m/s^2 709 -> 11, checker 110 and collision files 10
+    /// either way, goals 115 -> 114 of 157; against reacting traffic 563 -> 15 steps, goals 104 ->
+    /// 103, collision files 8 -> 7; NGSIM 7 -> 0 steps, goals 7/8 either way. Before the filter
+    /// could swerve, the cap cost 2 checker files and 3 collision files.)
     pub max_planned_decel: f64,
     /// The checked safety filter's horizon [s]: a plan whose footprint box touches the box of a
     /// likely predicted mode of an agent that is not a follower within this time is replaced by
@@ -250,7 +251,7 @@ impl Default for PlanParams {
             qp_gap_warm: 1e-5,
             qp_gap_of_decrease: 0.01,
             fallback_decel: 4.0,
-            max_planned_decel: 0.0,
+            max_planned_decel: 4.0,
             safety_horizon: 2.0,
             safety_margin: 0.1,
         }

@@ -17,7 +17,8 @@ pub enum SpeedTarget {
     Fraction(f64),
     /// Brake to a stop at the fallback deceleration.
     Brake,
-    /// Brake to a stop at the planned deceleration limit (an emergency).
+    /// Brake to a stop at the vehicle's limit `vehicle.min_accel` (an emergency: beyond the
+    /// planned cap, which binds the optimiser only).
     BrakeHard,
     /// Come to a stop within this distance [m].
     StopWithin(f64),
@@ -68,7 +69,7 @@ impl Problem<'_> {
                 SpeedTarget::Desired => (v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Brake => brake(0.0),
-                SpeedTarget::BrakeHard => (-x[V] / p.dt).max(min_accel),
+                SpeedTarget::BrakeHard => (-x[V] / p.dt).max(v.min_accel),
                 SpeedTarget::StopWithin(dist) => {
                     // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
                     let left = (dist - travelled).max(0.0);

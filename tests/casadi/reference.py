@@ -275,7 +275,9 @@ class Nlp:
         ubx = np.full(z.numel(), np.inf)
         lbx[:5] = ubx[:5] = P.x0
         ua = self.nx + 2 * np.arange(N)
-        lbx[ua], ubx[ua] = b["min_accel"], b["max_accel"]
+        # The optimiser brakes no harder than max_planned_decel where that is set (> 0).
+        cap = self.P.w.get("max_planned_decel", 0.0)
+        lbx[ua], ubx[ua] = (max(b["min_accel"], -cap) if cap > 0 else b["min_accel"]), b["max_accel"]
         lbx[ua + 1], ubx[ua + 1] = -b["max_steer_rate"], b["max_steer_rate"]
         lbx[self.nx + self.nu:] = 0.0
         self.bounds = dict(lbx=lbx, ubx=ubx, lbg=np.array(lb), ubg=np.array(ub))

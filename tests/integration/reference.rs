@@ -15,7 +15,10 @@ use crate::common::{path_str, root};
 /// and no safety filter, which replaces plans after the optimisation and is no part of the problem.
 /// The speed bound stays at 20 m/s, where the table in the README was measured: at the default
 /// 45 m/s the cold plans of USA_Lanker-1_3 and USA_US101-26_1 end 3.5 % and 2.4 % above IPOPT's
-/// cost (the other eleven within 1 %).
+/// cost (the other eleven within 1 %). The optimiser's braking cap is off as it was there: no
+/// cold plan here brakes near the default 4 m/s^2, but IPOPT with that bound takes another
+/// interior path into deeper basins on USA_US101-3_3 (242.4 against our unchanged 249.8) and
+/// USA_Lanker-1_3 (245.5 against 249.3), the SCP's local optima the reference points at.
 pub const MATCHED: &str = r#"
 [grid]
 size_x = 240.0
@@ -29,6 +32,7 @@ collision_slack_linear = 0.0
 collision_slack_quadratic = 0.0
 follower_risk_weight = 1.0
 safety_horizon = 0.0
+max_planned_decel = 0.0
 [vehicle]
 max_speed = 20.0
 "#;
