@@ -77,29 +77,30 @@ impl SegmentIndex {
         }
         let mut count = vec![0u32; buckets.len() + 1];
         // The segments reaching the buckets (all of them without a window), grown; the buckets
-        // reach less than two bucket sizes beyond `ext`.
+        // reach less than two bucket sizes beyond `ext`. One scan gives (bucket, segment) pairs
+        // in segment order, and a stable counting sort by bucket keeps each bucket's list in
+        // (tube, segment) order.
         let reached = ext.expanded(2.0 * size);
-        let reaching: Vec<(u32, Seg)> = segs
-            .iter()
-            .enumerate()
-            .map(|(g, sg)| (g as u32, sg.grown(half_diagonal)))
-            .filter(|(_, sg)| complete || sg.aabb().meets(&reached))
-            .collect();
-        let each = |f: &mut dyn FnMut(usize, u32, u32)| {
-            for (g, sg) in &reaching {
-                sg.scan(&buckets, |i, j| f(j * nx + i, owner[*g as usize], *g));
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(16 * segs.len());
+        for (g, sg) in segs.iter().enumerate() {
+            let sg = sg.grown(half_diagonal);
+            if complete || sg.aabb().meets(&reached) {
+                sg.scan(&buckets, |i, j| {
+                    let b = j * nx + i;
+                    count[b + 1] += 1;
+                    pairs.push((b as u32, g as u32));
+                });
             }
-        };
-        each(&mut |b, _, _| count[b + 1] += 1);
+        }
         for b in 0..buckets.len() {
             count[b + 1] += count[b];
         }
         let mut fill = count.clone();
-        let mut items = vec![(0, 0); count[buckets.len()] as usize];
-        each(&mut |b, t, k| {
-            items[fill[b] as usize] = (t, k);
-            fill[b] += 1;
-        });
+        let mut items = vec![(0, 0); pairs.len()];
+        for &(b, g) in &pairs {
+            items[fill[b as usize] as usize] = (owner[g as usize], g);
+            fill[b as usize] += 1;
+        }
         SegmentIndex { buckets, start: count, items, segs, first, complete }
     }
 
