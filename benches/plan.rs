@@ -13,7 +13,7 @@ use planner::plan::{Perception, Planner, Snapshot};
 
 /// The corpus files with the highest p95 compute per cycle in a corpus run at the default config.
 const CORPUS_HEAVIEST: [&str; 3] =
-    ["USA_Lanker-1_1_S-1", "DEU_MerzenichRather-2_8814400_T-14549", "C-DEU_MONAEast-2_320_T-399"];
+    ["C-DEU_MONAEast-2_320_T-399", "USA_US101-24_1_T-1", "ZAM_TestReadingIntersectionTrafficSign-1_1_T-1"];
 
 fn benches(c: &mut Criterion) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/intersection_left_turn.toml");
