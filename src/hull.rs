@@ -32,6 +32,9 @@ pub fn convex_hull(mut p: Vec<Vec2>) -> Vec<Vec2> {
 /// nearest the points' principal axis (the direction of travel of an occupancy, whose length
 /// then lies along it).
 pub fn covering_box(pts: &[Vec2]) -> (Vec2, f64, [f64; 2]) {
+    if pts.is_empty() {
+        return (Vec2::zeros(), 0.0, [0.0, 0.0]);
+    }
     let n = pts.len().max(1) as f64;
     let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
@@ -77,9 +80,10 @@ mod tests {
     use crate::geometry::{box_corners, v2};
 
     #[test]
-    fn the_covering_box_of_a_turned_box_with_cut_corners_is_that_box() {
-        // A 5 x 2 m box turned 0.4 rad, its corners cut by 0.3 m: the principal-axis box of the
-        // octagon is the box itself only by luck of symmetry; the minimum-area box always is.
+    fn the_covering_box_is_the_smallest_whatever_the_points_inside() {
+        // A 5 x 2 m box turned 0.4 rad with its corners cut by 0.3 m, and many points along one
+        // diagonal inside it: they tilt the principal axis (the box along it is larger), and
+        // the minimum-area box is still the turned box.
         let c = box_corners(v2(3.0, -1.0), 0.4, 5.0, 2.0);
         let mut pts = vec![];
         for i in 0..4 {
@@ -87,12 +91,21 @@ mod tests {
             pts.push(p + (prev - p).normalize() * 0.3);
             pts.push(p + (next - p).normalize() * 0.3);
         }
-        // A point inside changes nothing.
-        pts.push(v2(3.0, -1.0));
+        pts.extend((4..=36).map(|k| c[0] + (c[2] - c[0]) * (k as f64 / 40.0)));
+        let n = pts.len() as f64;
+        let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
+        let (sxx, syy, sxy) = pts.iter().fold((0.0, 0.0, 0.0), |(a, b, c), p| {
+            let d = p - m;
+            (a + d.x * d.x, b + d.y * d.y, c + d.x * d.y)
+        });
+        let principal = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        assert!(wrap_angle(2.0 * (principal - 0.4)).abs() > 0.1, "the principal axis is tilted: {principal}");
         let (centre, yaw, [l, w]) = covering_box(&pts);
         assert!((centre - v2(3.0, -1.0)).norm() < 1e-9, "{centre}");
         assert!((wrap_angle(2.0 * (yaw - 0.4))).abs() < 1e-9, "{yaw}");
         assert!((l - 5.0).abs() < 1e-9 && (w - 2.0).abs() < 1e-9, "{l} x {w}");
         assert_eq!(convex_hull(pts).len(), 8);
+        // No points: a point box at the origin.
+        assert_eq!(covering_box(&[]), (Vec2::zeros(), 0.0, [0.0, 0.0]));
     }
 }

@@ -129,7 +129,8 @@ impl Problem<'_> {
 
 /// Lateral offsets [m] of the shifted route followers (half a lane and a lane of 3.5 m, to each
 /// side): a local method does not leave the basin of passing through an agent's field in the
-/// ego's lane for the one of swerving around it by itself.
+/// ego's lane for the one of swerving around it by itself. The safety filter's evasive swerves
+/// ([`Problem::swerve`]) aim at the same offsets.
 pub const LATERAL_OFFSETS: [f64; 4] = [1.75, -1.75, 3.5, -3.5];
 
 /// The route followers' look-ahead [s of travel, beyond 2 m].

@@ -55,6 +55,12 @@ impl Obstacles {
                     let t = k as f64 * dt;
                     let Some((pos, yaw)) = pose_at(m, t, pr.state.yaw) else { continue };
                     let (length, width) = a.size_at(pr.state.t + t);
+                    // An occupancy's box has its own heading (its covering box's), which the
+                    // motion between occupancy centres need not follow.
+                    let yaw = match fixed {
+                        None => a.track.state_at(pr.state.t + t).map_or(yaw, |s| s.yaw),
+                        Some(_) => yaw,
+                    };
                     let each;
                     let (offsets, r) = match &fixed {
                         Some(c) => c,

@@ -40,7 +40,7 @@ impl Problem<'_> {
     /// `xs[k]` overlaps the grown box of a predicted agent that is not a follower.
     pub fn first_contact(&self, xs: &[State]) -> Option<Contact> {
         let (p, fp) = (self.params, self.footprint);
-        let last = ((p.safety_horizon / p.dt) + 1e-9).floor() as usize;
+        let last = self.safety_last_step();
         let grow = 2.0 * p.safety_margin;
         let ego_reach = 0.5 * fp.length.hypot(fp.width);
         for (k, x) in xs.iter().enumerate().take(last + 1).skip(1) {
@@ -59,17 +59,23 @@ impl Problem<'_> {
         None
     }
 
-    /// The plan's steering rates with a constant acceleration `accel` (negative: braking), between
-    /// a standstill and the top speed.
-    /// How far the footprint centre of the rollout of `us` leaves the drivable corridor at
-    /// worst within the safety horizon [m].
-    fn corridor_excess(&self, us: &[Input]) -> f64 {
-        let last = ((self.params.safety_horizon / self.params.dt) + 1e-9).floor() as usize;
-        let t = self.evaluate(us.to_vec());
-        let per_step = slacks(self, &t.xs, &t.steps);
-        per_step.iter().take(last + 1).map(|s| s[SlackKind::Corridor.index()]).fold(0.0, f64::max)
+    /// The last plan step the safety horizon covers.
+    fn safety_last_step(&self) -> usize {
+        ((self.params.safety_horizon / self.params.dt) + 1e-9).floor() as usize
     }
 
+    /// How far the rollout of `us` leaves the drivable corridor at worst within the safety
+    /// horizon [m]: the corridor rows' violation (the footprint's `corridor_points` inside the
+    /// extents less `road_margin`), as the SCP's slack measures it.
+    fn corridor_excess(&self, us: &[Input]) -> f64 {
+        let xs = self.model.rollout(&self.x0, us, self.params.dt);
+        let xs = &xs[..xs.len().min(self.safety_last_step() + 1)];
+        let steps: Vec<_> = xs.iter().enumerate().map(|(k, x)| self.step_data(k, x)).collect();
+        slacks(self, xs, &steps).iter().map(|s| s[SlackKind::Corridor.index()]).fold(0.0, f64::max)
+    }
+
+    /// The plan's steering rates with a constant acceleration `accel` (negative: braking), between
+    /// a standstill and the top speed.
     fn along_path(&self, inputs: &[Input], accel: f64) -> Vec<Input> {
         let dt = self.params.dt;
         let top = self.vehicle.max_speed;
@@ -102,14 +108,17 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
         candidates.push(("the previous plan".into(), w.to_vec(), false));
     }
     let hard = problem.along_path(&inputs, v.min_accel);
-    let within = problem.corridor_excess(&hard) + CORRIDOR_TOLERANCE;
+    // How far a swerve may leave the corridor: as far as braking hard does (found once, when
+    // the first swerve is tried).
+    let within = std::cell::OnceCell::new();
+    let allowed = || *within.get_or_init(|| problem.corridor_excess(&hard) + CORRIDOR_TOLERANCE);
     candidates.push((
         "braking gently along the plan's path".into(),
         problem.along_path(&inputs, -v.comfort_decel),
         false,
     ));
     candidates.push(("braking along the route".into(), problem.follow_route(SpeedTarget::Brake), false));
-    candidates.push(("braking hard along the plan's path".into(), hard, false));
+    candidates.push(("braking hard along the plan's path".into(), hard.clone(), false));
     for d in LATERAL_OFFSETS {
         let side = if d > 0.0 { "left" } else { "right" };
         let name = format!("swerving {:.2} m to the {side} while braking", d.abs());
@@ -119,7 +128,7 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
     let rank = |c: Option<Contact>| c.map_or(usize::MAX, |c| c.step);
     let mut best: Option<(usize, String, Vec<Input>)> = None;
     for (name, us, in_corridor) in candidates {
-        if in_corridor && problem.corridor_excess(&us) > within {
+        if in_corridor && problem.corridor_excess(&us) > allowed() {
             continue;
         }
         let xs = problem.model.rollout(&problem.x0, &us, p.dt);

@@ -110,9 +110,10 @@ pub fn builtin(kind: PredictorKind) -> Box<dyn Predictor + Send + Sync> {
 
 /// Predicts every agent present at `t0`: motorized agents with `params.motorized`, VRUs with
 /// `params.vru`; an external prediction file, when given, takes precedence for the agents it lists.
-/// An agent whose box changes along its track (a CommonRoad occupancy set: the scenario's own
-/// set-based prediction of where the obstacle may be) is predicted by that set (source
-/// `occupancy_set`), as the scenario's checker judges the plan against it.
+/// An agent whose box changes along its track (per-state `length`/`width`, which the CommonRoad
+/// importer writes for an occupancy set: the scenario's own set-based prediction of where the
+/// obstacle may be) is predicted by that set (source `occupancy_set`), as the scenario's checker
+/// judges the plan against it; the mode ends with the set, as the agent does.
 pub fn predict_all(
     map: &Map,
     agents: &[Agent],

@@ -460,9 +460,24 @@ fn an_occupancy_set_is_the_obstacles_prediction_and_its_keep_out_boxes_grow_with
     for q in &pr.modes[0].points {
         assert!((q.pos - a.track.state_at(q.t).unwrap().pos).norm() < 1e-9, "follows the set at {}", q.t);
     }
-    for k in [1, 2, 5] {
-        let (_, b) = seen.obstacles.boxes[k].iter().find(|(j, _)| *j == i).unwrap();
+    // Each step's keep-out box covers that step's occupancy polygon (read from the file).
+    let text = std::fs::read_to_string(&f).unwrap();
+    let obstacle =
+        text.split("<dynamicObstacle id=\"1216\">").nth(1).unwrap().split("</dynamicObstacle>").next().unwrap();
+    let number = |s: &str, tag: &str| -> f64 {
+        s.split(&format!("<{tag}>")).nth(1).unwrap().split(&format!("</{tag}>")).next().unwrap().trim().parse().unwrap()
+    };
+    for occupancy in obstacle.split("<occupancy>").skip(1) {
+        let k = number(occupancy.split("<time>").nth(1).unwrap(), "exact") as usize;
+        let Some((_, b)) = seen.obstacles.boxes[k].iter().find(|(j, _)| *j == i) else { continue };
         let (l, w) = a.size_at(k as f64 * cfg.plan.dt);
         assert!((b.length - l).abs() < 1e-9 && (b.width - w).abs() < 1e-9, "step {k}: {b:?} against {l} x {w}");
+        let (h, n) =
+            (planner::geometry::heading(b.yaw), planner::geometry::left_normal(planner::geometry::heading(b.yaw)));
+        for pt in occupancy.split("<point>").skip(1) {
+            let q = planner::geometry::v2(number(pt, "x"), number(pt, "y")) - b.c;
+            let inside = q.dot(&h).abs() <= b.length / 2.0 + 1e-6 && q.dot(&n).abs() <= b.width / 2.0 + 1e-6;
+            assert!(inside, "step {k}: vertex {q:?} (from the centre) outside {b:?}");
+        }
     }
 }

@@ -38,7 +38,11 @@ fn a_plan_into_a_standing_truck_is_replaced_by_a_checked_alternative() {
     let out = checked(&problem, straight, None);
     assert_eq!(out.status, PlanStatus::SafetyFilter, "{:?}", out.notes);
     assert_eq!(problem.first_contact(&states(&out)), None, "{:?}", out.notes);
-    assert!(out.notes.iter().any(|n| n.contains("agent truck") && n.contains("braking")), "{:?}", out.notes);
+    assert!(
+        out.notes.iter().any(|n| n.contains("agent truck") && n.contains("braking") && !n.contains("swerving")),
+        "braking suffices here: {:?}",
+        out.notes
+    );
     assert!(out.inputs.iter().all(|u| u[0] <= 0.0), "the alternative brakes");
 }
 

@@ -336,9 +336,9 @@ fn state(x: &Xml, s: Node, k_ref: i64, dt: f64) -> Res<RawState> {
     })
 }
 
-/// The states of an occupancy set: per occupancy, the oriented box covering its shapes
-/// (principal axis of the outline), its time the middle of the occupancy's interval; headings
-/// follow the motion between occupancies.
+/// The states of an occupancy set: per occupancy, the smallest box covering its shapes
+/// ([`crate::hull::covering_box`]), its time the middle of the occupancy's interval; each box's
+/// heading is turned by half a turn where it points against the motion between occupancies.
 fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawState)>> {
     let mut out: Vec<(i64, RawState)> = Vec::new();
     for o in x.children(occ, "occupancy") {
@@ -350,7 +350,7 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
         let (length, width) = (Some(l.max(0.1)), Some(w.max(0.1)));
         out.push((k, RawState { t, x: c.x, y: c.y, yaw: Some(yaw), length, width, ..Default::default() }));
     }
-    // Orient each box along the motion (the principal axis has no sign).
+    // Orient each box along the motion (a box's axis has no sign).
     for i in 0..out.len() {
         let j = if i + 1 < out.len() { i + 1 } else { i.saturating_sub(1) };
         let (p, q) = (v2(out[i].1.x, out[i].1.y), v2(out[j].1.x, out[j].1.y));
@@ -365,8 +365,8 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
     Ok(out)
 }
 
-/// The size of the box covering every occupancy of a set (the largest extent along and across
-/// each occupancy's principal axis); None for none.
+/// The size of the box covering every occupancy of a set (the largest length and width of the
+/// occupancies' boxes, each along its own heading); None for none.
 fn covering(occupancy: &[(i64, RawState)]) -> Option<(f64, f64)> {
     let size = |f: fn(&RawState) -> Option<f64>| occupancy.iter().filter_map(|(_, s)| f(s)).fold(0.0, f64::max);
     let (l, w) = (size(|s| s.length), size(|s| s.width));
