@@ -166,9 +166,11 @@ pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, curvatur
 
 /// Where the SCP starts: a warm start that breaks no budget and touches no agent is kept as it
 /// is; otherwise the route follower and the yielding guess compete with it, and the cheapest
-/// wins (ties keep the earlier candidate).
+/// wins (ties keep the earlier candidate). The warm start brakes no harder than the optimiser
+/// may (a plan of the safety filter braking harder is the filter's to choose again).
 pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
-    let warm_traj = warm.map(|u| problem.evaluate(u.to_vec()));
+    let floor = problem.planned_min_accel();
+    let warm_traj = warm.map(|u| problem.evaluate(u.iter().map(|u| Input::new(u[0].max(floor), u[1])).collect()));
     match warm_traj {
         Some(t) if problem.is_clean(&t) => t,
         other => {

@@ -118,3 +118,18 @@ fn a_standing_truck_too_near_to_stop_for_is_swerved_around_inside_the_road() {
         assert!(st.pose.corners(body).iter().all(|c| s.scenario.map.is_drivable(*c)), "off the road at {st:?}");
     }
 }
+
+#[test]
+fn a_warm_start_braking_beyond_the_cap_starts_the_optimiser_at_the_cap() {
+    // The previous cycle's plan came from the safety filter, braking at -6 m/s^2: the next SCP
+    // starts from it braking at `max_planned_decel` at most, so harder braking stays the
+    // filter's own decision, taken again each cycle.
+    let s = with_truck(80.0, 0.0);
+    let snap = s.snapshot();
+    let problem = s.planner.problem(&snap);
+    let floor = problem.planned_min_accel();
+    assert_eq!(floor, -4.0);
+    let warm = vec![Input::new(-6.0, 0.0); problem.n()];
+    let start = planner::plan::scp::start(&problem, Some(&warm));
+    assert!(start.us.iter().all(|u| u[0] >= floor - 1e-12), "{:?}", start.us.iter().map(|u| u[0]).collect::<Vec<_>>());
+}
