@@ -1,9 +1,10 @@
-//! Footprint contact between the ego and agents, with parry2d: oriented boxes, their distance
-//! (0 when they touch or overlap) and a constant-velocity time to collision.
+//! Footprint contact between the ego and agents, with parry2d: oriented boxes (and the convex
+//! polygons of an occupancy), their distance (0 when they touch or overlap) and a
+//! constant-velocity time to collision.
 
 use parry2d_f64::math::{Pose, Vector as PVec};
 use parry2d_f64::query;
-use parry2d_f64::shape::Cuboid;
+use parry2d_f64::shape::{ConvexPolygon, Cuboid};
 
 use crate::geometry::Vec2;
 
@@ -39,6 +40,26 @@ pub fn overlaps(a: &Box2, b: &Box2) -> bool {
     query::intersection_test(&pa, &sa, &pb, &sb).map(|i| i.intersecting).unwrap_or(false)
 }
 
+/// A convex polygon (its hull) in the world frame; `None` when it encloses no area.
+fn convex(points: &[Vec2]) -> Option<ConvexPolygon> {
+    ConvexPolygon::from_convex_hull(&points.iter().map(|p| PVec::new(p.x, p.y)).collect::<Vec<_>>())
+}
+
+/// Distance between a box and a convex polygon (0 when they overlap; infinity for a polygon
+/// without area).
+pub fn polygon_distance(a: &Box2, polygon: &[Vec2]) -> f64 {
+    let (pa, sa) = a.parts();
+    let Some(sb) = convex(polygon) else { return f64::INFINITY };
+    query::distance(&pa, &sa, &Pose::identity(), &sb).map(|d| d.distance).unwrap_or(f64::INFINITY)
+}
+
+/// True when a box and a convex polygon overlap.
+pub fn polygon_overlaps(a: &Box2, polygon: &[Vec2]) -> bool {
+    let (pa, sa) = a.parts();
+    let Some(sb) = convex(polygon) else { return false };
+    query::intersection_test(&pa, &sa, &Pose::identity(), &sb).map(|i| i.intersecting).unwrap_or(false)
+}
+
 /// Time until two boxes moving at constant velocities first touch, searched up to `horizon`
 /// seconds in steps of `step` (0 if they touch now, `None` if not within the horizon).
 pub fn time_to_collision(a: &Box2, va: Vec2, b: &Box2, vb: Vec2, horizon: f64, step: f64) -> Option<f64> {
@@ -67,5 +88,13 @@ mod tests {
         let t = time_to_collision(&a, v2(3.0, 0.0), &b, v2(0.0, 0.0), 5.0, 0.05).unwrap();
         assert!((t - 2.0).abs() < 0.051, "{t}");
         assert!(time_to_collision(&a, v2(0.0, 0.0), &b, v2(1.0, 0.0), 5.0, 0.05).is_none());
+        // A triangle 1 m beyond the box's front, and one cutting its corner.
+        let tri = [v2(3.0, 0.0), v2(5.0, -1.0), v2(5.0, 1.0)];
+        assert!((polygon_distance(&a, &tri) - 1.0).abs() < 1e-9 && !polygon_overlaps(&a, &tri));
+        let corner = [v2(1.5, 0.5), v2(3.0, 0.5), v2(3.0, 2.0)];
+        assert!(polygon_overlaps(&a, &corner) && polygon_distance(&a, &corner) == 0.0);
+        // A box inside the triangle's bounding box but outside the triangle itself.
+        let d = Box2 { c: v2(3.3, 0.8), yaw: 0.0, length: 0.2, width: 0.2 };
+        assert!(!polygon_overlaps(&d, &tri) && polygon_distance(&d, &tri) > 0.3);
     }
 }

@@ -20,7 +20,7 @@ fn agent(id: String, class: AgentClass, pos: Vec2, yaw: f64, v: f64) -> Agent {
     let s0 = AgentState { t: 0.0, pos, yaw, v, vel, acc: 0.0 };
     let s1 = AgentState { t: 1.0, pos: pos + vel, ..s0 };
     let (length, width) = planner::scene::default_size(class);
-    Agent { id, class, length, width, track: Track { states: vec![s0, s1] }, sizes: Vec::new() }
+    Agent { id, class, length, width, track: Track { states: vec![s0, s1] }, sizes: Vec::new(), shapes: Vec::new() }
 }
 
 pub fn intersection() -> BenchScene {

@@ -139,7 +139,23 @@ fn build_agent(a: &RawAgent, path: &str, src: &Source) -> Result<Agent, InputErr
             ]);
         }
     }
-    Ok(Agent { id: a.id.clone(), class: a.class, length, width, track: Track { states }, sizes })
+    let mut shapes = Vec::new();
+    if a.track.iter().any(|s| !s.shapes.is_empty()) {
+        for (k, s) in a.track.iter().enumerate() {
+            let mut polygons = Vec::with_capacity(s.shapes.len());
+            for (j, poly) in s.shapes.iter().enumerate() {
+                if poly.len() < 3 {
+                    let field = format!("{path}.track[{k}].shapes[{j}]");
+                    return Err(
+                        src.error(&field, format!("expected a polygon of 3 points or more, found {}", poly.len()))
+                    );
+                }
+                polygons.push(poly.iter().map(|p| v2(p[0], p[1])).collect());
+            }
+            shapes.push(polygons);
+        }
+    }
+    Ok(Agent { id: a.id.clone(), class: a.class, length, width, track: Track { states }, sizes, shapes })
 }
 
 fn window(src: &Source, path: &str, w: Option<[f64; 2]>) -> Result<Option<[f64; 2]>, InputError> {

@@ -101,6 +101,10 @@ fn agent(a: &RawAgent, path: &str, src: &Source, total: &mut usize) -> Res {
     *total += a.track.len();
     for (k, s) in a.track.iter().enumerate() {
         state(s, &format!("{path}.track[{k}]"), src)?;
+        at(src, &format!("{path}.track[{k}].shapes"), count(s.shapes.len(), b::MAX_ITEMS, "shapes"))?;
+        for (j, shape) in s.shapes.iter().enumerate() {
+            points(src, &format!("{path}.track[{k}].shapes[{j}]"), shape, total)?;
+        }
     }
     // The speed the keyframes imply, when none is given: positions far apart at close times.
     for (k, w) in a.track.windows(2).enumerate() {

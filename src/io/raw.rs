@@ -118,7 +118,7 @@ pub(crate) struct RawAgent {
     pub track: Vec<RawState>,
 }
 
-#[derive(Debug, Deserialize, Serialize, Clone, Copy, Default)]
+#[derive(Debug, Deserialize, Serialize, Clone, Default)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawState {
     pub t: f64,
@@ -140,6 +140,10 @@ pub(crate) struct RawState {
     pub length: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub width: Option<f64>,
+    /// The exact shapes the box at this state covers (an occupancy's convex polygons, world
+    /// coordinates [m]): the collision metric tests these, as CommonRoad's checker does.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shapes: Vec<Vec<[f64; 2]>>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

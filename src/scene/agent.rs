@@ -114,6 +114,9 @@ pub struct Agent {
     /// The box [length, width] at each track state where it changes along the track (an
     /// occupancy set's shapes); empty = `length` x `width` throughout, which then cover them all.
     pub sizes: Vec<[f64; 2]>,
+    /// The exact shapes each track state's box covers (an occupancy's convex polygons, world
+    /// coordinates), where the file gives them; empty = the boxes are exact.
+    pub shapes: Vec<Vec<Vec<Vec2>>>,
 }
 
 impl Agent {
@@ -144,7 +147,17 @@ impl Agent {
     /// be; its boxes grow with the time ahead.)
     pub fn sized_over(&self, t0: f64, t1: f64) -> Agent {
         let (length, width) = self.size_over(t0, t1);
-        Agent { length, width, sizes: Vec::new(), ..self.clone() }
+        Agent { length, width, sizes: Vec::new(), shapes: Vec::new(), ..self.clone() }
+    }
+
+    /// The exact shapes at time `t`, where a track state at that time has them.
+    pub fn shapes_at(&self, t: f64) -> Option<&[Vec<Vec2>]> {
+        if self.shapes.len() != self.track.states.len() {
+            return None;
+        }
+        let i = self.track.states.partition_point(|s| s.t < t - 1e-9);
+        let exact = self.track.states.get(i).is_some_and(|s| (s.t - t).abs() <= 1e-9);
+        exact.then(|| self.shapes[i].as_slice()).filter(|s| !s.is_empty())
     }
 
     /// Footprint corners at a state.
@@ -181,6 +194,7 @@ mod tests {
             width: 3.0,
             track: Track { states: vec![at(0.0), at(0.1), at(0.2)] },
             sizes: vec![[5.0, 2.0], [7.0, 2.5], [9.0, 3.0]],
+            shapes: vec![],
         };
         assert_eq!(a.size_at(0.1), (7.0, 2.5));
         // Between two states the larger; before the first and after the last, theirs.

@@ -10,10 +10,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use super::idm::{Mover, Traffic};
-use super::metrics::{self, agent_boxes, ego_box};
+use super::metrics::{self, agent_boxes, contact_with, ego_box};
 use super::trace::{StepLog, Trace};
 use crate::config::{Config, VehicleParams};
-use crate::contact;
 use crate::error::InputError;
 use crate::field::Road;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
@@ -173,6 +172,7 @@ impl<'a> ClosedLoop<'a> {
             width: body.width,
             track: Track { states },
             sizes: Vec::new(),
+            shapes: Vec::new(),
         }
     }
 
@@ -265,10 +265,12 @@ impl<'a> ClosedLoop<'a> {
         }
         let eb = ego_box(&self.trace.body, &state.pose);
         let companions: Vec<Option<AgentState>> = self.companions.iter().map(|a| a.track.state_at(t)).collect();
-        log.min_distance = agent_boxes(&scenario.agents, &states)
+        let own = agent_boxes(&scenario.agents, &states);
+        let others = agent_boxes(&self.companions, &companions);
+        log.min_distance = own
             .iter()
-            .chain(agent_boxes(&self.companions, &companions).iter())
-            .map(|(_, b)| contact::distance(&eb, b))
+            .map(|(i, b)| contact_with(&eb, &scenario.agents[*i], states[*i], b, t).0)
+            .chain(others.iter().map(|(i, b)| contact_with(&eb, &self.companions[*i], companions[*i], b, t).0))
             .fold(f64::INFINITY, f64::min);
         if !last {
             let u = match &self.current {

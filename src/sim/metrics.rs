@@ -261,6 +261,21 @@ pub fn ego_box(body: &Body, pose: &Pose) -> Box2 {
     Box2 { c: pose.centre(body), yaw: pose.yaw, length: body.length, width: body.width }
 }
 
+/// Distance from the ego's box `eb` to an agent at time `t` (its box `b` there, from
+/// [`agent_boxes`], in state `state`), and whether they overlap: against the exact shapes of an
+/// occupancy where the file gives them and the agent is where its track puts it (CommonRoad's
+/// checker tests those shapes), else against the box.
+pub fn contact_with(eb: &Box2, agent: &Agent, state: Option<AgentState>, b: &Box2, t: f64) -> (f64, bool) {
+    let on_track = |st: AgentState| agent.track.state_at(t).is_some_and(|r| (r.pos - st.pos).norm() < 1e-6);
+    match agent.shapes_at(t).filter(|_| state.is_some_and(on_track)) {
+        Some(shapes) => (
+            shapes.iter().map(|p| contact::polygon_distance(eb, p)).fold(f64::INFINITY, f64::min),
+            shapes.iter().any(|p| contact::polygon_overlaps(eb, p)),
+        ),
+        None => (contact::distance(eb, b), contact::overlaps(eb, b)),
+    }
+}
+
 /// Boxes of the agents present.
 pub fn agent_boxes(agents: &[Agent], states: &[Option<AgentState>]) -> Vec<(usize, Box2)> {
     states
@@ -336,11 +351,11 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
                     .map(|(i, b)| (&trace.companions[i], companions[i], b)),
             );
         for (agent, state, b) in everyone {
-            let d = contact::distance(&eb, &b);
+            let (d, touching) = contact_with(&eb, agent, state, &b, s.t);
             if d < min_distance.value {
                 min_distance = MinDistance { value: d, agent: Some(agent.id.clone()), t: s.t };
             }
-            if collision.is_none() && contact::overlaps(&eb, &b) {
+            if collision.is_none() && touching {
                 let at = ego.reference.project(eb.c);
                 let kind = CollisionKind::classify(k, eb.c, h * v, b.c, at.d, v, ego.cruise_at(at.s));
                 collision = Some(Collision { t: s.t, agent: agent.id.clone(), kind });

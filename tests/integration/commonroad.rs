@@ -481,3 +481,38 @@ fn an_occupancy_set_is_the_obstacles_prediction_and_its_keep_out_boxes_grow_with
         }
     }
 }
+
+#[test]
+fn the_collision_metric_tests_an_occupancys_own_shapes_as_the_checker_does() {
+    // USA_Lanker-1_1_S-1: from step 5 on, the occupancies are two polygons each. The box
+    // covering both touched the ego's footprint where neither polygon does (car 1239 at 0.6 s);
+    // CommonRoad's checker accepts the solution, and the report now agrees: no collision.
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_Lanker-1_1_S-1.xml");
+    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let a = s.agents.iter().find(|a| a.id == "1216").unwrap();
+    assert_eq!(a.shapes.len(), a.track.states.len());
+    assert_eq!(a.shapes_at(0.5).map(|p| p.len()), Some(2), "two shapes at step 5");
+    assert_eq!(a.shapes_at(0.55), None, "only at the occupancies' own times");
+    let (report, trace) = replay(&s, &Config::default(), &ReplayOptions::default(), &path_str(&f)).unwrap();
+    assert!(report.collision.is_none(), "{:?}", report.collision);
+    let mut box_only = vec![];
+    for (k, step) in trace.steps.iter().enumerate() {
+        let eb = planner::sim::metrics::ego_box(&s.ego.body, &step.state.pose);
+        for (i, a) in s.agents.iter().enumerate() {
+            let Some(st) = trace.agents[k][i] else { continue };
+            let (l, w) = a.size_at(st.t);
+            let b = planner::contact::Box2 { c: st.pos, yaw: st.yaw, length: l, width: w };
+            let shapes = a.shapes_at(step.t).unwrap_or(&[]);
+            assert!(
+                !shapes.iter().any(|p| planner::contact::polygon_overlaps(&eb, p)),
+                "touches {} at {}",
+                a.id,
+                step.t
+            );
+            if !shapes.is_empty() && planner::contact::overlaps(&eb, &b) {
+                box_only.push((a.id.clone(), step.t));
+            }
+        }
+    }
+    assert!(!box_only.is_empty(), "a covering box alone touches the ego at some step");
+}

@@ -231,3 +231,26 @@ fn a_lane_speed_limit_is_checked() {
     let m = error_of("width = 3.5", "width = 3.5\nspeed_limit = -2.0");
     assert!(m.contains("map.lanes[0].speed_limit") && m.contains("speed limit"), "{m}");
 }
+
+#[test]
+fn an_occupancys_shape_needs_three_points_and_coordinates_in_the_scene() {
+    let m = error_of(
+        "{ t = 1.0, x = 15.0, y = 0.0 }",
+        "{ t = 1.0, x = 15.0, y = 0.0, shapes = [[[14.0, 0.0], [16.0, 0.0]]] }",
+    );
+    assert!(m.contains("agents[0].track[1].shapes[0]") && m.contains("3 points"), "{m}");
+    let m = error_of(
+        "{ t = 1.0, x = 15.0, y = 0.0 }",
+        "{ t = 1.0, x = 15.0, y = 0.0, shapes = [[[14.0, 0.0], [16.0, 0.0], [1e9, 1.0]]] }",
+    );
+    assert!(m.contains("agents[0].track[1].shapes[0][2]"), "{m}");
+    // A valid one is kept with its state.
+    let ok = GOOD.replacen(
+        "{ t = 1.0, x = 15.0, y = 0.0 }",
+        "{ t = 1.0, x = 15.0, y = 0.0, shapes = [[[14.0, -1.0], [16.0, -1.0], [15.0, 1.0]]] }",
+        1,
+    );
+    let s = scenario::parse("good.toml", &ok).unwrap();
+    assert_eq!(s.agents[0].shapes_at(1.0).map(|p| p.len()), Some(1));
+    assert_eq!(s.agents[0].shapes_at(0.0).map(|p| p.len()), None);
+}

@@ -151,6 +151,7 @@ fn stopped_car_scenario() -> planner::scene::Scenario {
         width: 1.8,
         track: Track { states: vec![s] },
         sizes: Vec::new(),
+        shapes: Vec::new(),
     }];
     sc
 }

@@ -41,6 +41,18 @@ enum Shape {
 
 impl Shape {
     /// Outline points in the frame of the shape.
+    /// The outline, a circle's as the 16-gon around it (its vertices on the circle would cut
+    /// slivers off it).
+    fn covering_outline(&self) -> Vec<Vec2> {
+        match self {
+            Shape::Circle(r, c) => {
+                let r = r / (std::f64::consts::PI / 16.0).cos();
+                Shape::Circle(r, *c).outline()
+            }
+            _ => self.outline(),
+        }
+    }
+
     fn outline(&self) -> Vec<Vec2> {
         match self {
             Shape::Rectangle(l, w, c, rot) => crate::geometry::box_corners(v2(c[0], c[1]), *rot, *l, *w).to_vec(),
@@ -188,11 +200,11 @@ pub(super) fn obstacles(x: &Xml, root: Node, k_ref: i64, dt: f64, notes: &mut Ve
             }
             if role == Role::Dynamic && kept.len() == 1 {
                 // Present at one step only: it moves on at its speed for that step.
-                let s = kept[0].1;
+                let s = kept[0].1.clone();
                 let (yaw, v) = (s.yaw.unwrap_or(0.0), s.v.unwrap_or(0.0));
                 kept.push((
                     k_first + 1,
-                    RawState { t: s.t + dt, x: s.x + v * dt * yaw.cos(), y: s.y + v * dt * yaw.sin(), ..s },
+                    RawState { t: s.t + dt, x: s.x + v * dt * yaw.cos(), y: s.y + v * dt * yaw.sin(), ..s.clone() },
                 ));
             }
             let mut states: Vec<RawState> = kept.into_iter().map(|(_, s)| s).collect();
@@ -344,11 +356,19 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
     for o in x.children(occ, "occupancy") {
         let [a, b] = x.interval(o, "time")?.ok_or_else(|| x.err(o, "expected a <time> element"))?;
         let k = ((a + b) / 2.0).round() as i64;
-        let pts: Vec<Vec2> = shapes(x, x.req(o, "shape")?)?.iter().flat_map(|s| s.outline()).collect();
+        let parts: Vec<Vec<Vec2>> = shapes(x, x.req(o, "shape")?)?.iter().map(|s| s.covering_outline()).collect();
+        let pts: Vec<Vec2> = parts.iter().flatten().copied().collect();
         let (c, yaw, [l, w]) = crate::hull::covering_box(&pts);
         let t = (k - k_ref) as f64 * dt;
         let (length, width) = (Some(l.max(0.1)), Some(w.max(0.1)));
-        out.push((k, RawState { t, x: c.x, y: c.y, yaw: Some(yaw), length, width, ..Default::default() }));
+        // Each shape as the convex polygon covering it (occupancies are convex in practice).
+        let shapes = parts
+            .iter()
+            .map(|p| crate::hull::convex_hull(p.clone()))
+            .filter(|h| h.len() >= 3)
+            .map(|h| h.iter().map(|q| [q.x, q.y]).collect())
+            .collect();
+        out.push((k, RawState { t, x: c.x, y: c.y, yaw: Some(yaw), length, width, shapes, ..Default::default() }));
     }
     // Orient each box along the motion (a box's axis has no sign).
     for i in 0..out.len() {
