@@ -117,15 +117,27 @@ impl Traffic {
         }
     }
 
-    /// The agents with their simulated history as tracks (for causal prediction).
+    /// The agents with their simulated history as tracks (for causal prediction). A simulated
+    /// agent no longer follows an occupancy set's boxes and shapes: it is seen with its own box
+    /// (the one covering them) and predicted like any other; an occupancy set that follows its
+    /// log keeps it, the file's own prediction.
     pub fn as_agents(&self, agents: &[Agent]) -> Vec<Agent> {
         agents
             .iter()
             .zip(&self.history)
-            .map(|(a, h)| {
+            .zip(&self.drivers)
+            .map(|((a, h), d)| {
                 let mut a = a.clone();
-                if !h.is_empty() {
-                    a.track.states = h.clone();
+                match d {
+                    _ if h.is_empty() => {}
+                    Some(_) => {
+                        a.track.states = h.clone();
+                        a.sizes.clear();
+                        a.shapes.clear();
+                    }
+                    None if a.sizes.is_empty() => a.track.states = h.clone(),
+                    // An occupancy set followed as logged: the file's prediction stays whole.
+                    None => {}
                 }
                 a
             })

@@ -516,3 +516,22 @@ fn the_collision_metric_tests_an_occupancys_own_shapes_as_the_checker_does() {
     }
     assert!(!box_only.is_empty(), "a covering box alone touches the ego at some step");
 }
+
+#[test]
+fn a_reacting_occupancy_set_agent_is_predicted_like_any_other() {
+    // Against reacting traffic, car 1216 of USA_Lanker-1_1_S-1 drives its lane under IDM, not
+    // its set: it is seen with its covering box and predicted from its simulated history.
+    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_Lanker-1_1_S-1.xml");
+    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let i = s.agents.iter().position(|a| a.id == "1216").unwrap();
+    let mut traffic = planner::sim::idm::Traffic::new(&s.map, &s.agents);
+    let _ = traffic.states(&s.agents, 0.0);
+    let seen = traffic.as_agents(&s.agents);
+    assert!(seen[i].sizes.is_empty() && seen[i].shapes.is_empty());
+    assert_eq!((seen[i].length, seen[i].width), (s.agents[i].length, s.agents[i].width));
+    let cfg = Config::default();
+    let pr = planner::predict::predict_all(&s.map, &seen, 0.0, &cfg.prediction, None);
+    let p = pr.iter().find(|p| p.agent == i).unwrap();
+    assert_ne!(p.source, "occupancy_set");
+    assert!(p.modes.iter().all(|m| m.points.len() > 10), "predicted over the horizon");
+}
