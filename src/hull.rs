@@ -35,8 +35,7 @@ pub fn covering_box(pts: &[Vec2]) -> (Vec2, f64, [f64; 2]) {
     if pts.is_empty() {
         return (Vec2::zeros(), 0.0, [0.0, 0.0]);
     }
-    let n = pts.len().max(1) as f64;
-    let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
+    let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / pts.len() as f64;
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
     for p in pts {
         let d = p - m;

@@ -48,7 +48,9 @@ impl Obstacles {
         let mut boxes = vec![Vec::new(); steps + 1];
         for pr in predictions {
             let a = &agents[pr.agent];
-            let fixed = a.sizes.is_empty().then(|| cover(a.length, a.width));
+            // An occupancy set's box changes along its track; any other agent's is fixed.
+            let set = !a.sizes.is_empty();
+            let fixed = cover(a.length, a.width);
             let best = pr.modes.iter().map(|m| m.probability).fold(0.0, f64::max);
             for m in pr.modes.iter().filter(|m| m.probability >= min_probability || m.probability >= best) {
                 for (k, (circles, at)) in out.iter_mut().zip(boxes.iter_mut()).enumerate() {
@@ -57,18 +59,9 @@ impl Obstacles {
                     let (length, width) = a.size_at(pr.state.t + t);
                     // An occupancy's box has its own heading (its covering box's), which the
                     // motion between occupancy centres need not follow.
-                    let yaw = match fixed {
-                        None => a.track.state_at(pr.state.t + t).map_or(yaw, |s| s.yaw),
-                        Some(_) => yaw,
-                    };
-                    let each;
-                    let (offsets, r) = match &fixed {
-                        Some(c) => c,
-                        None => {
-                            each = cover(length, width);
-                            &each
-                        }
-                    };
+                    let yaw = if set { a.track.state_at(pr.state.t + t).map_or(yaw, |s| s.yaw) } else { yaw };
+                    let own = set.then(|| cover(length, width));
+                    let (offsets, r) = own.as_ref().unwrap_or(&fixed);
                     let h = heading(yaw);
                     circles.extend(offsets.iter().map(|o| Circle { c: pos + h * *o, r: *r, agent: pr.agent }));
                     at.push((pr.agent, Box2 { c: pos, yaw, length, width }));

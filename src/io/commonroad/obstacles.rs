@@ -40,7 +40,6 @@ enum Shape {
 }
 
 impl Shape {
-    /// Outline points in the frame of the shape.
     /// The outline, a circle's as the 16-gon around it (its vertices on the circle would cut
     /// slivers off it).
     fn covering_outline(&self) -> Vec<Vec2> {
@@ -53,6 +52,7 @@ impl Shape {
         }
     }
 
+    /// Outline points in the frame of the shape.
     fn outline(&self) -> Vec<Vec2> {
         match self {
             Shape::Rectangle(l, w, c, rot) => crate::geometry::box_corners(v2(c[0], c[1]), *rot, *l, *w).to_vec(),
@@ -363,8 +363,8 @@ fn occupancies(x: &Xml, occ: Node, k_ref: i64, dt: f64) -> Res<Vec<(i64, RawStat
         let (length, width) = (Some(l.max(0.1)), Some(w.max(0.1)));
         // Each shape as the convex polygon covering it (occupancies are convex in practice).
         let shapes = parts
-            .iter()
-            .map(|p| crate::hull::convex_hull(p.clone()))
+            .into_iter()
+            .map(crate::hull::convex_hull)
             .filter(|h| h.len() >= 3)
             .map(|h| h.iter().map(|q| [q.x, q.y]).collect())
             .collect();
