@@ -53,9 +53,11 @@ impl Obstacles {
             let fixed = cover(a.length, a.width);
             let best = pr.modes.iter().map(|m| m.probability).fold(0.0, f64::max);
             for m in pr.modes.iter().filter(|m| m.probability >= min_probability || m.probability >= best) {
+                let mut facing = pr.state.yaw;
                 for (k, (circles, at)) in out.iter_mut().zip(boxes.iter_mut()).enumerate() {
                     let t = k as f64 * dt;
-                    let Some((pos, yaw)) = pose_at(m, t, pr.state.yaw) else { continue };
+                    let Some((pos, yaw)) = pose_at(m, t, facing) else { continue };
+                    facing = yaw;
                     let (length, width) = a.size_at(pr.state.t + t);
                     // An occupancy's box has its own heading (its covering box's), which the
                     // motion between occupancy centres need not follow.
@@ -72,27 +74,74 @@ impl Obstacles {
     }
 }
 
+/// Below this speed along a mode [m/s] its motion does not tell the agent's heading: a standing
+/// car's mode that eases it onto its lane's centre moves it sideways, a creeping car's follows
+/// the lane where the car stands turned against it (one reversing out of a space), and a box
+/// turned along that motion lies across the lane (USA_Peach-4_1: a car standing in the goal
+/// lane was kept out of as a box square to it, and the ego merged into its side).
+const HEADING_SPEED: f64 = 1.0;
+
 /// Position and heading of a mode at time `t` (None past its end); the heading follows the
-/// motion, or `fallback` where the mode stands still.
-fn pose_at(m: &crate::predict::Mode, t: f64, fallback: f64) -> Option<(Vec2, f64)> {
+/// motion where the mode moves at [`HEADING_SPEED`] or more, else it is `facing` (the heading
+/// the agent had before).
+fn pose_at(m: &crate::predict::Mode, t: f64, facing: f64) -> Option<(Vec2, f64)> {
     let pts = &m.points;
     if pts.last().is_none_or(|last| t > last.t + 1e-9) {
         return None;
     }
     let i = pts.partition_point(|p| p.t <= t).clamp(1, pts.len().max(2) - 1);
     if pts.len() < 2 {
-        return Some((pts[0].pos, fallback));
+        return Some((pts[0].pos, facing));
     }
     let (a, b) = (&pts[i - 1], &pts[i]);
     let w = ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0);
     let d = b.pos - a.pos;
-    let yaw = if d.norm() > 1e-3 { d.y.atan2(d.x) } else { fallback };
+    let moving = d.norm() >= HEADING_SPEED * (b.t - a.t);
+    let yaw = if moving { d.y.atan2(d.x) } else { facing };
     Some((a.pos + d * w, yaw))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    #[test]
+    fn a_box_faces_along_its_modes_motion_only_where_the_mode_moves() {
+        use crate::geometry::v2;
+        use crate::predict::{Mode, ModePoint, Prediction};
+        use crate::scene::{AgentClass, AgentState, Track};
+        // A car standing at the origin facing south (-pi/2), predicted by two modes: one eases
+        // it 0.2 m/s sideways (west) onto its lane's centre, the other drives south at 5 m/s for
+        // 0.3 s, then stops.
+        let state = AgentState { t: 0.0, pos: v2(0.0, 0.0), yaw: -FRAC_PI_2, v: 0.0, vel: v2(0.0, 0.0), acc: 0.0 };
+        let agent = Agent {
+            id: "car".into(),
+            class: AgentClass::Car,
+            length: 5.0,
+            width: 2.0,
+            track: Track { states: vec![state] },
+            sizes: vec![],
+            shapes: vec![],
+        };
+        let mode = |f: &dyn Fn(f64) -> Vec2| Mode {
+            probability: 0.5,
+            points: (0..=10).map(|k| k as f64 * 0.1).map(|t| ModePoint { t, pos: f(t), v: 0.0 }).collect(),
+        };
+        let sideways = mode(&|t| v2(-0.2 * t, 0.0));
+        let south_then_stop = mode(&|t| v2(0.0, -5.0 * t.min(0.3)));
+        let pr = Prediction { agent: 0, state, source: "test".into(), modes: vec![sideways, south_then_stop] };
+        let obs = Obstacles::from_predictions(&[agent], [&pr], 10, 0.1, 0.0);
+        for (k, step) in obs.boxes.iter().enumerate() {
+            assert_eq!(step.len(), 2);
+            for (_, b) in step {
+                assert!((b.yaw + FRAC_PI_2).abs() < 1e-9, "step {k}: box yaw {} where the car faces south", b.yaw);
+            }
+        }
+        // Circles lie along the heading (south), not across it.
+        let xs: Vec<f64> = obs.steps[5].iter().map(|c| c.c.x).collect();
+        assert!(xs.iter().all(|x| (x - xs[0]).abs() < 0.2), "circles across the car: {xs:?}");
+    }
 
     #[test]
     fn circles_cover_the_box() {
