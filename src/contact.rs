@@ -40,6 +40,16 @@ pub fn overlaps(a: &Box2, b: &Box2) -> bool {
     query::intersection_test(&pa, &sa, &pb, &sb).map(|i| i.intersecting).unwrap_or(false)
 }
 
+/// The unit normal of the contact between two boxes, out of `a` towards `b` (the direction of
+/// least penetration where they overlap, of the nearest points where they are apart by up to
+/// `reach`); `None` farther apart.
+pub fn contact_normal(a: &Box2, b: &Box2, reach: f64) -> Option<Vec2> {
+    let (pa, sa) = a.parts();
+    let (pb, sb) = b.parts();
+    let c = query::contact(&pa, &sa, &pb, &sb, reach).ok()??;
+    Vec2::new(c.normal1.x, c.normal1.y).try_normalize(1e-12)
+}
+
 /// A convex polygon (its hull) in the world frame; `None` when it encloses no area.
 fn convex(points: &[Vec2]) -> Option<ConvexPolygon> {
     ConvexPolygon::from_convex_hull(&points.iter().map(|p| PVec::new(p.x, p.y)).collect::<Vec<_>>())

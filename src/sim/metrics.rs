@@ -42,14 +42,19 @@ impl CollisionKind {
     /// Lateral offset from the route within which the ego keeps its lane [m].
     const IN_LANE: f64 = 1.75;
 
-    /// Classifies the first contact at step `k` between the ego (centre `c`, velocity `v_ego`,
+    /// Classifies the first contact at step `k` between the ego (box `ego`, velocity `v_ego`,
     /// lateral offset `offset` from its route, speed `speed` against its speed limit `limit`) and
-    /// an agent at `agent_c`.
-    pub fn classify(k: usize, c: Vec2, v_ego: Vec2, agent_c: Vec2, offset: f64, speed: f64, limit: f64) -> Self {
+    /// an agent's box `agent`. The ego drives into the agent where its velocity has a component
+    /// of more than [`Self::EGO_CLOSING`] along the contact's normal (out of the ego's box
+    /// towards the agent's): a merge into a car beside it counts, although the car's centre lies
+    /// abeam of the ego.
+    pub fn classify(k: usize, ego: &Box2, v_ego: Vec2, agent: &Box2, offset: f64, speed: f64, limit: f64) -> Self {
         if k == 0 {
             return CollisionKind::AtStart;
         }
-        let towards = (agent_c - c).try_normalize(1e-9).unwrap_or(Vec2::zeros());
+        let towards = contact::contact_normal(ego, agent, 1.0)
+            .or_else(|| (agent.c - ego.c).try_normalize(1e-9))
+            .unwrap_or(Vec2::zeros());
         let ego_closing = v_ego.dot(&towards);
         let legal = speed <= limit * 1.05 + 0.5;
         if ego_closing <= Self::EGO_CLOSING && offset.abs() <= Self::IN_LANE && legal {
@@ -357,7 +362,7 @@ pub fn report(scenario: &Scenario, ego: &Ego, trace: &Trace) -> Report {
             }
             if collision.is_none() && touching {
                 let at = ego.reference.project(eb.c);
-                let kind = CollisionKind::classify(k, eb.c, h * v, b.c, at.d, v, ego.cruise_at(at.s));
+                let kind = CollisionKind::classify(k, &eb, h * v, &b, at.d, v, ego.cruise_at(at.s));
                 collision = Some(Collision { t: s.t, agent: agent.id.clone(), kind });
             }
             let vel = state.map_or(Vec2::zeros(), |a| a.vel);

@@ -281,20 +281,32 @@ fn a_batch_gives_the_same_files_on_one_and_two_threads() {
 
 #[test]
 fn collisions_say_who_drove_into_whom() {
+    use planner::contact::Box2;
     use planner::sim::metrics::CollisionKind::{self, AgentIntoEgo, AtStart, EgoIntoAgent};
     let v2 = |x: f64, y: f64| planner::geometry::Vec2::new(x, y);
-    let (c, v) = (v2(0.0, 0.0), v2(5.0, 0.0));
-    // (step, agent centre, lateral offset, speed, limit)
+    let car = |x: f64, y: f64, yaw: f64| Box2 { c: v2(x, y), yaw, length: 4.5, width: 1.8 };
+    // The ego at the origin heading along x at 5 m/s (or turned `yaw`, with its velocity).
+    // (step, ego yaw, agent box, lateral offset, speed, limit)
     let cases = [
-        (3, v2(-4.0, 0.0), 0.2, 5.0, 10.0, AgentIntoEgo),  // rear-ended in lane
-        (3, v2(0.0, 2.0), 0.2, 5.0, 10.0, AgentIntoEgo),   // side-swiped by a lane changer
-        (3, v2(4.0, 0.0), 0.2, 5.0, 10.0, EgoIntoAgent),   // into the car ahead
-        (3, v2(-4.0, 0.0), 3.0, 5.0, 10.0, EgoIntoAgent),  // out of its lane
-        (3, v2(-4.0, 0.0), 0.2, 15.0, 10.0, EgoIntoAgent), // too fast
-        (0, v2(4.0, 0.0), 0.2, 5.0, 10.0, AtStart),
+        (3, 0.0, car(-4.4, 0.0, 0.0), 0.2, 5.0, 10.0, AgentIntoEgo), // rear-ended in lane
+        (3, 0.0, car(0.0, 1.7, 0.1), 0.2, 5.0, 10.0, AgentIntoEgo),  // side-swiped by a lane changer
+        (3, 0.0, car(4.4, 0.0, 0.0), 0.2, 5.0, 10.0, EgoIntoAgent),  // into the car ahead
+        (3, 0.0, car(-4.4, 0.0, 0.0), 3.0, 5.0, 10.0, EgoIntoAgent), // out of its lane
+        (3, 0.0, car(-4.4, 0.0, 0.0), 0.2, 15.0, 10.0, EgoIntoAgent), // too fast
+        (0, 0.0, car(4.4, 0.0, 0.0), 0.2, 5.0, 10.0, AtStart),
+        // Merging at 0.57 rad, front corner first, into the side of a bus whose centre is abeam
+        // of the ego's: the centres' direction is square to the ego's heading, the normal of
+        // the contact (the bus's side) is not.
+        (3, -0.57, Box2 { c: v2(-1.8, -2.7), yaw: 0.0, length: 8.0, width: 2.1 }, 0.2, 5.0, 10.0, EgoIntoAgent),
     ];
-    for (k, a, offset, speed, limit, want) in cases {
-        assert_eq!(CollisionKind::classify(k, c, v, a, offset, speed, limit), want, "{a:?} {offset} {speed}");
+    for (k, yaw, agent, offset, speed, limit, want) in cases {
+        let ego = car(0.0, 0.0, yaw);
+        let v = v2(yaw.cos(), yaw.sin()) * speed;
+        assert_eq!(
+            CollisionKind::classify(k, &ego, v, &agent, offset, speed, limit),
+            want,
+            "{agent:?} {offset} {speed}"
+        );
     }
 }
 
