@@ -64,6 +64,39 @@ fn lane_graph_branches_at_an_intersection() {
 }
 
 #[test]
+fn a_standing_car_off_its_lanes_centre_stays_put_unless_it_moves_off() {
+    // The cutter standing 1.2 m right of the left lane's centre (y = 3.5), facing along it.
+    let mut sc = scenario("cut_in");
+    let cutter = sc.agents.iter().position(|a| a.id == "cutter").unwrap();
+    let first = sc.agents[cutter].track.states[0];
+    let standing = planner::scene::AgentState {
+        pos: v2(first.pos.x, 2.3),
+        yaw: 0.0,
+        v: 0.0,
+        vel: v2(0.0, 0.0),
+        acc: 0.0,
+        ..first
+    };
+    sc.agents[cutter].track.states = vec![standing, planner::scene::AgentState { t: 10.0, ..standing }];
+    let p = PredictionParams::default();
+    let preds = predict_all(&sc.map, &sc.agents, 0.0, &p, None);
+    let pr = preds.iter().find(|x| x.agent == cutter).unwrap();
+    assert_eq!(pr.source, "lane_graph");
+    check_modes(&pr.modes, 60);
+    // Keeping its speed (standing) it does not slide sideways onto the lane's centre...
+    let keeps: Vec<_> = pr.modes.iter().filter(|m| m.points.last().unwrap().pos.x - standing.pos.x < 0.1).collect();
+    assert!(!keeps.is_empty());
+    for m in keeps {
+        assert!(m.points.iter().all(|q| (q.pos - standing.pos).norm() < 1e-6), "a standing mode moved");
+    }
+    // ... moving off along the left lane it closes the offset as it goes.
+    let along =
+        pr.modes.iter().find(|m| m.points.last().unwrap().pos.x - standing.pos.x > 10.0).expect("a mode moving off");
+    let end = along.points.last().unwrap().pos;
+    assert!((end.y - 3.5).abs() < 0.05 || end.y.abs() < 0.05, "ends on a lane's centre: {end:?}");
+}
+
+#[test]
 fn lane_graph_falls_back_to_physics_off_the_map() {
     let mut sc = scenario("cut_in");
     // Move the follower far off the road.
