@@ -42,7 +42,7 @@ pub fn overlaps(a: &Box2, b: &Box2) -> bool {
 
 /// The unit normal of the contact between two boxes, out of `a` towards `b` (the direction of
 /// least penetration where they overlap, of the nearest points where they are apart by up to
-/// `reach`); `None` farther apart.
+/// `reach`); `None` farther apart, or where parry's query fails.
 pub fn contact_normal(a: &Box2, b: &Box2, reach: f64) -> Option<Vec2> {
     let (pa, sa) = a.parts();
     let (pb, sb) = b.parts();

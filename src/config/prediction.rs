@@ -45,9 +45,11 @@ pub struct PredictionParams {
     pub accelerate: f64,
     /// Probabilities of the keep / brake / accelerate speed profiles [-]. Default [0.6, 0.2, 0.2].
     pub profile_probabilities: [f64; 3],
-    /// Time to complete a lane change [s]. Default 3.0.
+    /// Time to complete a lane change [s]; no faster than the distance 1 m/s covers in it (a
+    /// vehicle moves sideways only as it moves on). Default 3.0.
     pub lane_change_time: f64,
-    /// Time to converge from an off-centre position onto a lane [s]. Default 2.0.
+    /// Time to converge from an off-centre position onto a lane [s]; no faster than the distance
+    /// 1 m/s covers in it. Default 2.0.
     pub merge_time: f64,
     /// A lane is a candidate when the agent's heading differs by less than this [rad]. Default 0.8.
     pub max_heading_error: f64,

@@ -104,7 +104,7 @@ fn pose_at(m: &crate::predict::Mode, t: f64, facing: f64) -> Option<(Vec2, f64)>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::FRAC_PI_2;
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
     #[test]
     fn a_box_faces_along_its_modes_motion_only_where_the_mode_moves() {
@@ -112,8 +112,8 @@ mod tests {
         use crate::predict::{Mode, ModePoint, Prediction};
         use crate::scene::{AgentClass, AgentState, Track};
         // A car standing at the origin facing south (-pi/2), predicted by two modes: one eases
-        // it 0.2 m/s sideways (west) onto its lane's centre, the other drives south at 5 m/s for
-        // 0.3 s, then stops.
+        // it 0.2 m/s sideways (west) onto its lane's centre, the other drives it south-west at
+        // 5 m/s for 0.3 s (turning out of a space), then stops.
         let state = AgentState { t: 0.0, pos: v2(0.0, 0.0), yaw: -FRAC_PI_2, v: 0.0, vel: v2(0.0, 0.0), acc: 0.0 };
         let agent = Agent {
             id: "car".into(),
@@ -129,17 +129,23 @@ mod tests {
             points: (0..=10).map(|k| k as f64 * 0.1).map(|t| ModePoint { t, pos: f(t), v: 0.0 }).collect(),
         };
         let sideways = mode(&|t| v2(-0.2 * t, 0.0));
-        let south_then_stop = mode(&|t| v2(0.0, -5.0 * t.min(0.3)));
-        let pr = Prediction { agent: 0, state, source: "test".into(), modes: vec![sideways, south_then_stop] };
+        let south_west_then_stop = mode(&|t| v2(-1.0, -1.0) * (5.0 * t.min(0.3) / 2f64.sqrt()));
+        let pr = Prediction { agent: 0, state, source: "test".into(), modes: vec![sideways, south_west_then_stop] };
         let obs = Obstacles::from_predictions(&[agent], [&pr], 10, 0.1, 0.0);
         for (k, step) in obs.boxes.iter().enumerate() {
             assert_eq!(step.len(), 2);
-            for (_, b) in step {
-                assert!((b.yaw + FRAC_PI_2).abs() < 1e-9, "step {k}: box yaw {} where the car faces south", b.yaw);
-            }
+            // Easing sideways the car still faces south; having turned south-west and stopped,
+            // it faces south-west (the heading its motion last gave), not its start heading.
+            let (eased, turned) = (step[0].1.yaw, step[1].1.yaw);
+            assert!((eased + FRAC_PI_2).abs() < 1e-9, "step {k}: box yaw {eased} where the car faces south");
+            assert!(
+                (turned + 3.0 * FRAC_PI_4).abs() < 1e-9,
+                "step {k}: box yaw {turned} where the car faces south-west"
+            );
         }
-        // Circles lie along the heading (south), not across it.
-        let xs: Vec<f64> = obs.steps[5].iter().map(|c| c.c.x).collect();
+        // The eased mode's circles (the first three) lie along the heading (south), not across it.
+        let xs: Vec<f64> = obs.steps[5].iter().take(3).map(|c| c.c.x).collect();
+        assert_eq!(xs.len(), 3);
         assert!(xs.iter().all(|x| (x - xs[0]).abs() < 0.2), "circles across the car: {xs:?}");
     }
 

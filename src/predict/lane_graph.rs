@@ -11,7 +11,7 @@ use crate::scene::{Agent, Map};
 pub struct LaneGraph;
 
 /// A candidate path: a centerline, where the agent starts on it, its initial lateral offset,
-/// the time to close that offset at the agent's speed, and an unnormalised weight.
+/// the time to close that offset (see [`sample`]), and an unnormalised weight.
 struct PathHypothesis {
     line: Polyline,
     s0: f64,
@@ -112,22 +112,21 @@ impl LaneGraph {
     }
 }
 
-/// Below this initial speed [m/s] an agent closes its lateral offset as it moves along: over the
-/// distance it would cover at this speed in the blend time, not in the blend time itself. A
-/// vehicle moves sideways only as it moves on, so a standing one does not slide onto its
-/// lane's centre.
+/// An agent closes its lateral offset no faster than over the distance it would cover at this
+/// speed [m/s] in the blend time: a vehicle moves sideways only as it moves on, so a standing
+/// one does not slide onto its lane's centre, and one that brakes to a stop stops sliding.
 const BLEND_SPEED: f64 = 1.0;
 
 /// Samples a path hypothesis under a speed profile. The lateral offset closes over the blend
-/// time, or, for an agent slower than [`BLEND_SPEED`], over the distance it covers (not at all
-/// where it stays standing).
+/// time, but no faster than over the distance [`BLEND_SPEED`] covers in it (not at all while
+/// the agent stands).
 fn sample(h: &PathHypothesis, v0: f64, acc: f64, v_max: f64, steps: usize, dt: f64) -> Vec<ModePoint> {
     (0..=steps)
         .map(|i| {
             let t = i as f64 * dt;
             let (ds, v) = travel(v0, acc, v_max, t);
             let s = h.s0 + ds;
-            let progress = if v0 < BLEND_SPEED { ds / (BLEND_SPEED * h.blend) } else { t / h.blend };
+            let progress = (t / h.blend).min(ds / (BLEND_SPEED * h.blend));
             let d = h.d0 * (1.0 - smoothstep(progress));
             let pos: Vec2 = h.line.point_at(s) + left_normal(h.line.tangent_at(s)) * d;
             ModePoint { t, pos, v }

@@ -30,7 +30,7 @@ pub enum CollisionKind {
     /// The ego's footprint overlapped the agent's in the first step: nothing could be done.
     AtStart,
     /// The agent (following its recording) drove into an ego that kept its lane at a legal speed
-    /// and was not moving towards it.
+    /// and was not moving towards it (see [`CollisionKind::classify`]).
     AgentIntoEgo,
     /// Otherwise: the ego drove into the agent.
     EgoIntoAgent,
@@ -44,18 +44,19 @@ impl CollisionKind {
 
     /// Classifies the first contact at step `k` between the ego (box `ego`, velocity `v_ego`,
     /// lateral offset `offset` from its route, speed `speed` against its speed limit `limit`) and
-    /// an agent's box `agent`. The ego drives into the agent where its velocity has a component
-    /// of more than [`Self::EGO_CLOSING`] along the contact's normal (out of the ego's box
-    /// towards the agent's): a merge into a car beside it counts, although the car's centre lies
-    /// abeam of the ego.
+    /// an agent's box `agent`. The agent drove into the ego only where the ego keeps its lane, at
+    /// a legal speed, and does not move towards the agent faster than [`Self::EGO_CLOSING`],
+    /// neither along the contact's normal (out of the ego's box towards the agent's: a merge
+    /// into the side of a car whose centre lies abeam is the ego's) nor along the line between
+    /// the centres (a rear-end into a car ahead that overlaps the ego's width only partly, where
+    /// the boxes first overlap least sideways, is the ego's too).
     pub fn classify(k: usize, ego: &Box2, v_ego: Vec2, agent: &Box2, offset: f64, speed: f64, limit: f64) -> Self {
         if k == 0 {
             return CollisionKind::AtStart;
         }
-        let towards = contact::contact_normal(ego, agent, 1.0)
-            .or_else(|| (agent.c - ego.c).try_normalize(1e-9))
-            .unwrap_or(Vec2::zeros());
-        let ego_closing = v_ego.dot(&towards);
+        let closing = |towards: Option<Vec2>| towards.map_or(0.0, |n| v_ego.dot(&n));
+        let ego_closing =
+            closing(contact::contact_normal(ego, agent, 1.0)).max(closing((agent.c - ego.c).try_normalize(1e-9)));
         let legal = speed <= limit * 1.05 + 0.5;
         if ego_closing <= Self::EGO_CLOSING && offset.abs() <= Self::IN_LANE && legal {
             CollisionKind::AgentIntoEgo

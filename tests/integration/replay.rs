@@ -298,6 +298,9 @@ fn collisions_say_who_drove_into_whom() {
         // of the ego's: the centres' direction is square to the ego's heading, the normal of
         // the contact (the bus's side) is not.
         (3, -0.57, Box2 { c: v2(-1.8, -2.7), yaw: 0.0, length: 8.0, width: 2.1 }, 0.2, 5.0, 10.0, EgoIntoAgent),
+        // Into the back of a car ahead that overlaps the ego's width by 0.2 m: the boxes overlap
+        // least sideways (normal square to the heading), the centres' direction says who closed.
+        (3, 0.0, car(4.2, 1.6, 0.0), 0.2, 10.0, 20.0, EgoIntoAgent),
     ];
     for (k, yaw, agent, offset, speed, limit, want) in cases {
         let ego = car(0.0, 0.0, yaw);
