@@ -56,18 +56,14 @@ fn convex(points: &[Vec2]) -> Option<ConvexPolygon> {
 }
 
 /// Distance between a box and a convex polygon (0 when they overlap; infinity for a polygon
-/// without area).
-pub fn polygon_distance(a: &Box2, polygon: &[Vec2]) -> f64 {
+/// without area), and whether they overlap: the polygon is built once for both queries.
+pub fn polygon_contact(a: &Box2, polygon: &[Vec2]) -> (f64, bool) {
     let (pa, sa) = a.parts();
-    let Some(sb) = convex(polygon) else { return f64::INFINITY };
-    query::distance(&pa, &sa, &Pose::identity(), &sb).map(|d| d.distance).unwrap_or(f64::INFINITY)
-}
-
-/// True when a box and a convex polygon overlap.
-pub fn polygon_overlaps(a: &Box2, polygon: &[Vec2]) -> bool {
-    let (pa, sa) = a.parts();
-    let Some(sb) = convex(polygon) else { return false };
-    query::intersection_test(&pa, &sa, &Pose::identity(), &sb).map(|i| i.intersecting).unwrap_or(false)
+    let Some(sb) = convex(polygon) else { return (f64::INFINITY, false) };
+    let id = Pose::identity();
+    let d = query::distance(&pa, &sa, &id, &sb).map(|d| d.distance).unwrap_or(f64::INFINITY);
+    let overlap = query::intersection_test(&pa, &sa, &id, &sb).map(|i| i.intersecting).unwrap_or(false);
+    (d, overlap)
 }
 
 /// Time until two boxes moving at constant velocities first touch, searched up to `horizon`
@@ -100,11 +96,13 @@ mod tests {
         assert!(time_to_collision(&a, v2(0.0, 0.0), &b, v2(1.0, 0.0), 5.0, 0.05).is_none());
         // A triangle 1 m beyond the box's front, and one cutting its corner.
         let tri = [v2(3.0, 0.0), v2(5.0, -1.0), v2(5.0, 1.0)];
-        assert!((polygon_distance(&a, &tri) - 1.0).abs() < 1e-9 && !polygon_overlaps(&a, &tri));
+        let (d, overlap) = polygon_contact(&a, &tri);
+        assert!((d - 1.0).abs() < 1e-9 && !overlap);
         let corner = [v2(1.5, 0.5), v2(3.0, 0.5), v2(3.0, 2.0)];
-        assert!(polygon_overlaps(&a, &corner) && polygon_distance(&a, &corner) == 0.0);
+        assert_eq!(polygon_contact(&a, &corner), (0.0, true));
         // A box inside the triangle's bounding box but outside the triangle itself.
         let d = Box2 { c: v2(3.3, 0.8), yaw: 0.0, length: 0.2, width: 0.2 };
-        assert!(!polygon_overlaps(&d, &tri) && polygon_distance(&d, &tri) > 0.3);
+        let (dist, overlap) = polygon_contact(&d, &tri);
+        assert!(!overlap && dist > 0.3);
     }
 }

@@ -27,6 +27,17 @@ pub fn convex_hull(mut p: Vec<Vec2>) -> Vec<Vec2> {
     hull
 }
 
+/// The mean of a (non-empty) point set and the direction of its principal axis [rad] (the
+/// larger second moment; as a line, without sign).
+fn principal_axis(pts: &[Vec2]) -> (Vec2, f64) {
+    let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / pts.len() as f64;
+    let (sxx, syy, sxy) = pts.iter().fold((0.0, 0.0, 0.0), |(a, b, c), p| {
+        let d = p - m;
+        (a + d.x * d.x, b + d.y * d.y, c + d.x * d.y)
+    });
+    (m, 0.5 * (2.0 * sxy).atan2(sxx - syy))
+}
+
 /// Centre, heading and extents (along, across) of the smallest box covering a point set (the
 /// minimum-area rectangle, which has a side on the convex hull), its heading the box axis
 /// nearest the points' principal axis (the direction of travel of an occupancy, whose length
@@ -35,15 +46,7 @@ pub fn covering_box(pts: &[Vec2]) -> (Vec2, f64, [f64; 2]) {
     if pts.is_empty() {
         return (Vec2::zeros(), 0.0, [0.0, 0.0]);
     }
-    let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / pts.len() as f64;
-    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
-    for p in pts {
-        let d = p - m;
-        sxx += d.x * d.x;
-        syy += d.y * d.y;
-        sxy += d.x * d.y;
-    }
-    let principal = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (m, principal) = principal_axis(pts);
     let extents = |yaw: f64| {
         let (u, w) = (heading(yaw), left_normal(heading(yaw)));
         let (mut lo, mut hi, mut lo2, mut hi2) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
@@ -91,13 +94,7 @@ mod tests {
             pts.push(p + (next - p).normalize() * 0.3);
         }
         pts.extend((4..=36).map(|k| c[0] + (c[2] - c[0]) * (k as f64 / 40.0)));
-        let n = pts.len() as f64;
-        let m = pts.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
-        let (sxx, syy, sxy) = pts.iter().fold((0.0, 0.0, 0.0), |(a, b, c), p| {
-            let d = p - m;
-            (a + d.x * d.x, b + d.y * d.y, c + d.x * d.y)
-        });
-        let principal = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let (_, principal) = principal_axis(&pts);
         assert!(wrap_angle(2.0 * (principal - 0.4)).abs() > 0.1, "the principal axis is tilted: {principal}");
         let (centre, yaw, [l, w]) = covering_box(&pts);
         assert!((centre - v2(3.0, -1.0)).norm() < 1e-9, "{centre}");

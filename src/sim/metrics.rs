@@ -274,10 +274,10 @@ pub fn ego_box(body: &Body, pose: &Pose) -> Box2 {
 pub fn contact_with(eb: &Box2, agent: &Agent, state: Option<AgentState>, b: &Box2, t: f64) -> (f64, bool) {
     let on_track = |st: AgentState| agent.track.state_at(t).is_some_and(|r| (r.pos - st.pos).norm() < 1e-6);
     match agent.shapes_at(t).filter(|_| state.is_some_and(on_track)) {
-        Some(shapes) => (
-            shapes.iter().map(|p| contact::polygon_distance(eb, p)).fold(f64::INFINITY, f64::min),
-            shapes.iter().any(|p| contact::polygon_overlaps(eb, p)),
-        ),
+        Some(shapes) => shapes
+            .iter()
+            .map(|p| contact::polygon_contact(eb, p))
+            .fold((f64::INFINITY, false), |(d, o), (pd, po)| (d.min(pd), o || po)),
         None => (contact::distance(eb, b), contact::overlaps(eb, b)),
     }
 }

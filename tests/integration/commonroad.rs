@@ -28,6 +28,13 @@ fn shipped_one(name: &str) -> PathBuf {
     shipped().into_iter().find(|p| p.file_stem().unwrap() == name).unwrap()
 }
 
+/// A corpus file and its scenario, loaded with the default CommonRoad settings (with the notes).
+fn corpus(name: &str) -> (PathBuf, planner::scene::Scenario, Vec<String>) {
+    let f = crate::common::root().join(format!("../shared/data/commonroad/corpus/{name}.xml"));
+    let (s, notes) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    (f, s, notes)
+}
+
 fn temp(name: &str) -> PathBuf {
     let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("commonroad-{name}"));
     let _ = std::fs::remove_dir_all(&d);
@@ -279,8 +286,7 @@ fn an_occupancy_set_gives_each_state_its_own_box() {
     // prediction whose occupancies grow with the time ahead. One box covering all of them made
     // the ego touch it at 0.1 s, where the occupancy of that step is still 1 m away (CommonRoad's
     // checker accepts the solution).
-    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_US101-1_1_S-1.xml");
-    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (f, s, _) = corpus("USA_US101-1_1_S-1");
     let a = s.agents.iter().find(|a| a.id == "484").unwrap();
     assert_eq!(a.sizes.len(), a.track.states.len());
     let (l0, w0) = a.size_at(0.0);
@@ -295,8 +301,7 @@ fn an_occupancy_set_gives_each_state_its_own_box() {
 fn tracks_end_before_a_gap_no_obstacle_of_their_class_could_bridge() {
     // DEU_Ffb-1_208 (PedSim): pedestrians recorded at 1.2 m/s are given at steps 0 and 1 and then
     // at step 20, up to 190 m away; interpolated, they crossed the map at up to 155 m/s.
-    let f = crate::common::root().join("../shared/data/commonroad/corpus/DEU_Ffb-1_208_P--4639.xml");
-    let (s, notes) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (_, s, notes) = corpus("DEU_Ffb-1_208_P--4639");
     let note: Vec<_> = notes.iter().filter(|n| n.contains("gap in the time steps")).collect();
     assert!(note.len() == 1 && note[0].contains("more"), "one note for all of them: {notes:?}");
     let walkers: Vec<_> = s.agents.iter().filter(|a| a.class == AgentClass::Pedestrian).collect();
@@ -447,8 +452,7 @@ fn an_occupancy_set_is_the_obstacles_prediction_and_its_keep_out_boxes_grow_with
     // towards the ego's lane. It is predicted by the set itself (not a lane-following guess from
     // its first state), each step kept out of with that step's box, the smallest box covering
     // the occupancy: at step 2 a 12.8 m^2 polygon (the principal-axis box was 19.2 m^2).
-    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_Lanker-1_1_S-1.xml");
-    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (f, s, _) = corpus("USA_Lanker-1_1_S-1");
     let i = s.agents.iter().position(|a| a.id == "1216").unwrap();
     let a = &s.agents[i];
     let (l2, w2) = a.size_at(0.2);
@@ -487,8 +491,7 @@ fn the_collision_metric_tests_an_occupancys_own_shapes_as_the_checker_does() {
     // USA_Lanker-1_1_S-1: from step 5 on, the occupancies are two polygons each. The box
     // covering both touched the ego's footprint where neither polygon does (car 1239 at 0.6 s);
     // CommonRoad's checker accepts the solution, and the report now agrees: no collision.
-    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_Lanker-1_1_S-1.xml");
-    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (f, s, _) = corpus("USA_Lanker-1_1_S-1");
     let a = s.agents.iter().find(|a| a.id == "1216").unwrap();
     assert_eq!(a.shapes.len(), a.track.states.len());
     assert_eq!(a.shapes_at(0.5).map(|p| p.len()), Some(2), "two shapes at step 5");
@@ -504,7 +507,7 @@ fn the_collision_metric_tests_an_occupancys_own_shapes_as_the_checker_does() {
             let b = planner::contact::Box2 { c: st.pos, yaw: st.yaw, length: l, width: w };
             let shapes = a.shapes_at(step.t).unwrap_or(&[]);
             assert!(
-                !shapes.iter().any(|p| planner::contact::polygon_overlaps(&eb, p)),
+                !shapes.iter().any(|p| planner::contact::polygon_contact(&eb, p).1),
                 "touches {} at {}",
                 a.id,
                 step.t
@@ -521,8 +524,7 @@ fn the_collision_metric_tests_an_occupancys_own_shapes_as_the_checker_does() {
 fn a_reacting_occupancy_set_agent_is_predicted_like_any_other() {
     // Against reacting traffic, car 1216 of USA_Lanker-1_1_S-1 drives its lane under IDM, not
     // its set: it is seen with its covering box and predicted from its simulated history.
-    let f = crate::common::root().join("../shared/data/commonroad/corpus/USA_Lanker-1_1_S-1.xml");
-    let (s, _) = scenario::load_with(&f, &CommonRoadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (_, s, _) = corpus("USA_Lanker-1_1_S-1");
     let i = s.agents.iter().position(|a| a.id == "1216").unwrap();
     let mut traffic = planner::sim::idm::Traffic::new(&s.map, &s.agents);
     let _ = traffic.states(&s.agents, 0.0);
