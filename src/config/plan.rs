@@ -145,6 +145,10 @@ pub struct PlanParams {
     /// SCP iterations when warm-started from the previous cycle, as in the closed loop [-]. Default 1
     /// (a real-time iteration: one convexified step per cycle from the shifted previous plan).
     pub max_iterations_warm: usize,
+    /// Initial guesses a cold plan descends from [-]: the SCP runs from each of this many of the
+    /// cheapest ([`crate::plan::Problem::initial_guesses`]) and keeps the cheapest result, since
+    /// the risk field is not convex and a local method keeps the basin it starts in. Default 1.
+    pub cold_starts: usize,
     /// First-order optimality: the SCP has converged when, within a trust region at least as
     /// large as the initial one, its convex model predicts a cost decrease below this times the
     /// cost (at least 1) [-]. Default 1e-3 (measured: costs within 0.1 % of those at 1e-4).
@@ -242,6 +246,7 @@ impl Default for PlanParams {
             trust_min_factor: 1e-4,
             max_iterations: 12,
             max_iterations_warm: 1,
+            cold_starts: 1,
             tolerance: 1e-3,
             tolerance_warm: 1e-6,
             time_budget_ms: 0.0,
@@ -324,6 +329,7 @@ impl PlanParams {
         c.within("trust_min_factor", self.trust_min_factor, 1e-12, 1.0, "a factor")?;
         c.count("max_iterations", self.max_iterations, 1, 1000)?;
         c.count("max_iterations_warm", self.max_iterations_warm, 1, 1000)?;
+        c.count("cold_starts", self.cold_starts, 1, 16)?;
         c.within("tolerance", self.tolerance, 0.0, 1.0, "a relative tolerance")?;
         c.within("tolerance_warm", self.tolerance_warm, 0.0, 1.0, "a relative tolerance")?;
         c.within("time_budget_ms", self.time_budget_ms, 0.0, 1e6, "a budget [ms]")?;

@@ -98,12 +98,14 @@ impl Problem<'_> {
     /// order (the stop first). The follower at the desired speed is always there; each other
     /// guess only if it costs no more than `bound` and the guesses before it (the others
     /// cannot be the cheapest, and their rollouts stop early: [`Problem::evaluate_within`]).
-    pub fn initial_guesses(&self, bound: f64) -> Vec<Trajectory> {
+    /// With `every`, each guess is kept whatever its cost (for several starts).
+    pub fn initial_guesses(&self, bound: f64, every: bool) -> Vec<Trajectory> {
         let go = self.evaluate(self.follow_route(SpeedTarget::Desired));
         let first_over = self.first_conflict(&go);
         let mut cheapest = bound.min(go.cost.total);
         let mut consider = |us: Vec<Input>, out: &mut Vec<Trajectory>| {
-            if let Some(t) = self.evaluate_within(us, cheapest) {
+            let t = if every { Some(self.evaluate(us)) } else { self.evaluate_within(us, cheapest) };
+            if let Some(t) = t {
                 cheapest = cheapest.min(t.cost.total);
                 out.push(t);
             }

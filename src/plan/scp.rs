@@ -175,7 +175,7 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
         Some(t) if problem.is_clean(&t) => t,
         other => {
             let bound = other.as_ref().map_or(f64::INFINITY, |t| t.cost.total);
-            let mut candidates = problem.initial_guesses(bound);
+            let mut candidates = problem.initial_guesses(bound, false);
             candidates.extend(other);
             let mut it = candidates.into_iter();
             let first = it.next().unwrap_or_else(|| problem.evaluate(vec![Input::zeros(); problem.n()]));
@@ -184,20 +184,53 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
     }
 }
 
-/// Plans from `problem`, warm-started from `warm` inputs (else from the initial guesses).
+/// Plans from `problem`, warm-started from `warm` inputs (else from the initial guesses: from
+/// each of the [`PlanParams::cold_starts`] cheapest, keeping the cheapest plan).
 pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn QpBackend) -> Plan {
     let started = Instant::now();
+    let warm = warm.filter(|u| u.len() == problem.n());
+    let starts = problem.params.cold_starts;
+    if warm.is_some() || starts <= 1 {
+        return descend(problem, start(problem, warm), warm.is_some(), backend, started);
+    }
+    let mut guesses = problem.initial_guesses(f64::INFINITY, true);
+    // Cheapest first; ties keep the guesses' order.
+    guesses.sort_by(|a, b| a.cost.total.total_cmp(&b.cost.total));
+    let mut best: Option<Plan> = None;
+    let (mut iterations, mut solves, mut failures, mut ipm, mut qp_ms) = (0, 0, 0, 0, 0.0);
+    for guess in guesses.into_iter().take(starts) {
+        let plan = descend(problem, guess, false, backend, started);
+        (iterations, solves, failures) =
+            (iterations + plan.iterations, solves + plan.qp_solves, failures + plan.qp_failures);
+        (ipm, qp_ms) = (ipm + plan.ipm_iterations, qp_ms + plan.qp_ms);
+        if best.as_ref().is_none_or(|b| plan.cost.total < b.cost.total) {
+            best = Some(plan);
+        }
+    }
+    let mut plan = best.expect("a cold plan has at least one initial guess");
+    (plan.iterations, plan.qp_solves, plan.qp_failures) = (iterations, solves, failures);
+    (plan.ipm_iterations, plan.qp_ms) = (ipm, qp_ms);
+    plan.solve_ms = started.elapsed().as_secs_f64() * 1e3;
+    plan
+}
+
+/// The SCP from trajectory `best` (a warm start where `is_warm`); `started` is when the plan
+/// began (for its time budget and wall clock).
+fn descend(
+    problem: &Problem<'_>,
+    mut best: Trajectory,
+    is_warm: bool,
+    backend: &mut dyn QpBackend,
+    started: Instant,
+) -> Plan {
     let p = problem.params;
     let n = problem.n();
     let mut notes = problem.start_notes();
-    let warm = warm.filter(|u| u.len() == n);
-    let is_warm = warm.is_some();
-    let max_iterations = if warm.is_some() { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
+    let max_iterations = if is_warm { p.max_iterations_warm.min(p.max_iterations) } else { p.max_iterations };
     // A cold plan iterates to convergence, where a model of the field's curvature pays; a warm
     // cycle steps once from the previous optimum and takes the free Gauss-Newton model.
     let curvature = if is_warm { Curvature::GaussNewton } else { Curvature::Analytic };
     let gap = if is_warm { p.qp_gap_warm } else { p.qp_gap };
-    let mut best = start(problem, warm);
     let mut trust = TrustRegion::new(p);
     let mut widened = false;
     // Whether any step was taken (the plan is no longer at its start).

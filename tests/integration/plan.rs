@@ -125,7 +125,7 @@ fn bounded_rollouts_leave_out_only_costlier_guesses() {
             assert_eq!(within.xs, full.xs, "{name}");
             assert!(p.evaluate_within(us.clone(), 0.999 * c - 1e-6).is_none(), "{name}: cost {c} above the bound");
         }
-        let kept = p.initial_guesses(f64::INFINITY);
+        let kept = p.initial_guesses(f64::INFINITY, false);
         let cheapest = kept.iter().map(|t| t.cost.total).fold(f64::INFINITY, f64::min);
         for t in &fulls {
             match kept.iter().find(|k| k.us == t.us) {
@@ -575,4 +575,37 @@ desired_speed = 20.0
     let gentle = -(cfg.vehicle.comfort_decel + 0.5);
     assert!(p.inputs.iter().all(|u| u[0] >= gentle), "{:?}", p.inputs.iter().map(|u| u[0]).collect::<Vec<_>>());
     assert!(p.states[50].v < 10.5, "down to the limit: {}", p.states[50].v);
+}
+
+#[test]
+fn several_cold_starts_keep_the_cheapest_plan_and_find_a_cheaper_one_on_real_traffic() {
+    // On USA_US101-3_3 the second-cheapest initial guess descends to a cheaper plan than the
+    // cheapest one does; on the others the cheapest guess's plan stays the best. One start
+    // gives the plan a single descent would, so several are never worse.
+    let mut gained = 0;
+    for name in ["USA_US101-3_3_T-1", "USA_Lanker-1_3_T-1", "cut_in"] {
+        let load = || {
+            if name.starts_with("USA") {
+                let f = crate::common::root().join(format!("../shared/data/commonroad/{name}.xml"));
+                planner::io::scenario::load(&f).unwrap_or_else(|e| panic!("{e}"))
+            } else {
+                crate::common::scenario(name)
+            }
+        };
+        let plan = |starts: usize| {
+            let mut cfg = Config::default();
+            cfg.plan.cold_starts = starts;
+            Planning::of(load(), cfg).plan()
+        };
+        let (one, two) = (plan(1), plan(2));
+        assert!(
+            two.cost.total <= one.cost.total + 1e-9,
+            "{name}: {} with two starts, {} with one",
+            two.cost.total,
+            one.cost.total
+        );
+        assert!(two.iterations > one.iterations, "{name}: the second start was not descended from");
+        gained += (two.cost.total < 0.995 * one.cost.total) as usize;
+    }
+    assert!(gained >= 1, "no plan got cheaper by 0.5 % with a second start");
 }
