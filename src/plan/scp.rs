@@ -185,7 +185,7 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
 }
 
 /// Plans from `problem`, warm-started from `warm` inputs (else from the initial guesses: from
-/// each of the [`PlanParams::cold_starts`] cheapest, keeping the cheapest plan).
+/// each of the [`crate::config::PlanParams::cold_starts`] cheapest, keeping the cheapest plan).
 pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn QpBackend) -> Plan {
     let started = Instant::now();
     let warm = warm.filter(|u| u.len() == problem.n());
