@@ -2,6 +2,15 @@
 //! point query tests only the few segments whose rectangles reach its bucket instead of every
 //! segment of every mode. Results are identical to the per-tube search: a bucket lists every
 //! segment whose rectangle meets it, in (tube, segment) order.
+//!
+//! An index cut to a window (a planning cycle's, around the ego) fills a bucket's list on the
+//! bucket's first query: the cycle's queries follow the ego's candidate paths and touch a few
+//! hundred buckets, while filling every bucket of the window scanned every segment of every
+//! predicted mode (a quarter of a cycle on the corpus' dense highway files). The lazy lists are
+//! found from coarse cells of chunks of consecutive segments, and hold the same segments in the
+//! same order as the eager ones, so both answer alike.
+
+use std::sync::OnceLock;
 
 use crate::geometry::{Aabb, Vec2};
 
@@ -16,14 +25,16 @@ const BUCKET: f64 = 3.0;
 /// Most buckets: a field over a larger area (a map of many kilometres) gets larger buckets, so
 /// the index stays within a few tens of megabytes; the results do not depend on the size.
 const MAX_BUCKETS: f64 = 4e6;
+/// Consecutive segments of a tube grouped under one box for finding a lazy bucket's segments.
+const CHUNK: usize = 8;
+/// Side of a coarse cell of the lazy index, in buckets.
+const COARSE: usize = 8;
 
 /// The segments reaching each bucket, in compressed rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SegmentIndex {
     buckets: Grid,
-    /// `items[start[b]..start[b + 1]]` are bucket b's (tube, global segment) pairs.
-    start: Vec<u32>,
-    items: Vec<(u32, u32)>,
+    lists: Lists,
     /// Copies of every tube's segments, tube after tube, so a query reads them contiguously.
     segs: Vec<Seg>,
     /// Global index of each tube's first segment.
@@ -33,10 +44,47 @@ pub struct SegmentIndex {
     complete: bool,
 }
 
+/// A bucket's (tube, global segment) pairs.
+type Entry = (u32, u32);
+
+/// Each bucket's entries.
+#[derive(Debug, Clone, PartialEq)]
+enum Lists {
+    /// Filled at build: `items[start[b]..start[b + 1]]` are bucket b's.
+    Eager { start: Vec<u32>, items: Vec<Entry> },
+    /// Filled on each bucket's first query.
+    Lazy(Box<Lazy>),
+}
+
+/// The lazy lists, and the coarse cells their fill searches.
+#[derive(Debug, Clone, PartialEq)]
+struct Lazy {
+    lists: Vec<OnceLock<Box<[Entry]>>>,
+    /// Coarse cells over the buckets ([`COARSE`] buckets a side).
+    cells: Grid,
+    /// `chunk_ids[start[c]..start[c + 1]]`: the chunks whose box meets cell c, in chunk order.
+    start: Vec<u32>,
+    chunk_ids: Vec<u32>,
+    chunks: Vec<Chunk>,
+    /// Half a bucket's diagonal: a bucket meets a rectangle only if its centre lies this close.
+    half_diagonal: f64,
+}
+
+/// Up to [`CHUNK`] consecutive segments of one tube (global indices `first..end`), with the box
+/// of their rectangles grown by half a bucket's diagonal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Chunk {
+    tube: u32,
+    first: u32,
+    end: u32,
+    aabb: Aabb,
+}
+
 impl SegmentIndex {
     /// The index of `tubes`, its buckets cut to `window` when one is given (the area the
     /// queries will come from: a planning cycle asks only near the ego, and a scene's tubes
-    /// can span kilometres); [`SegmentIndex::covers`] tells which points it answers.
+    /// can span kilometres) and then filled lazily; [`SegmentIndex::covers`] tells which points
+    /// it answers.
     pub fn new<'a>(tubes: impl Iterator<Item = &'a Tube> + Clone, window: Option<Aabb>) -> SegmentIndex {
         let mut all = Aabb::empty();
         for t in tubes.clone() {
@@ -50,8 +98,7 @@ impl SegmentIndex {
         if ext.is_empty() {
             return SegmentIndex {
                 buckets: Grid { x0: 0.0, y0: 0.0, resolution: BUCKET, nx: 0, ny: 0 },
-                start: vec![0],
-                items: vec![],
+                lists: Lists::Eager { start: vec![0], items: vec![] },
                 segs: vec![],
                 first: vec![],
                 complete,
@@ -70,38 +117,12 @@ impl SegmentIndex {
             first.push(segs.len() as u32);
             segs.extend_from_slice(&t.segs);
         }
-        let mut owner = Vec::with_capacity(segs.len());
-        for (t, w) in first.iter().enumerate() {
-            let end = first.get(t + 1).copied().unwrap_or(segs.len() as u32);
-            owner.extend(std::iter::repeat_n(t as u32, (end - w) as usize));
-        }
-        let mut count = vec![0u32; buckets.len() + 1];
-        // The segments reaching the buckets (all of them without a window), grown; the buckets
-        // reach less than two bucket sizes beyond `ext`. One scan gives (bucket, segment) pairs
-        // in segment order, and a stable counting sort by bucket keeps each bucket's list in
-        // (tube, segment) order.
-        let reached = ext.expanded(2.0 * size);
-        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(16 * segs.len());
-        for (g, sg) in segs.iter().enumerate() {
-            let sg = sg.grown(half_diagonal);
-            if complete || sg.aabb().meets(&reached) {
-                sg.scan(&buckets, |i, j| {
-                    let b = j * nx + i;
-                    count[b + 1] += 1;
-                    pairs.push((b as u32, g as u32));
-                });
-            }
-        }
-        for b in 0..buckets.len() {
-            count[b + 1] += count[b];
-        }
-        let mut fill = count.clone();
-        let mut items = vec![(0, 0); pairs.len()];
-        for &(b, g) in &pairs {
-            items[fill[b as usize] as usize] = (owner[g as usize], g);
-            fill[b as usize] += 1;
-        }
-        SegmentIndex { buckets, start: count, items, segs, first, complete }
+        let lists = if window.is_some() {
+            Lists::Lazy(Box::new(Lazy::new(&buckets, &segs, &first, ext.expanded(2.0 * size), half_diagonal)))
+        } else {
+            eager_lists(&buckets, &segs, &first, half_diagonal)
+        };
+        SegmentIndex { buckets, lists, segs, first, complete }
     }
 
     /// Whether [`SegmentIndex::for_each_foot`] answers at `p`: inside the buckets, or anywhere
@@ -126,7 +147,10 @@ impl SegmentIndex {
     #[inline]
     pub fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, &Foot)) {
         let Some(b) = self.bucket(p) else { return };
-        let items = &self.items[self.start[b] as usize..self.start[b + 1] as usize];
+        let items = match &self.lists {
+            Lists::Eager { start, items } => &items[start[b] as usize..start[b + 1] as usize],
+            Lists::Lazy(lazy) => lazy.list(&self.buckets, &self.segs, b),
+        };
         let mut current: Option<(u32, Foot)> = None;
         for &(t, k) in items {
             if let Some((ct, foot)) = current.take_if(|(ct, _)| *ct != t) {
@@ -143,5 +167,124 @@ impl SegmentIndex {
         if let Some((ct, foot)) = current {
             f(ct as usize, &foot);
         }
+    }
+}
+
+/// Every bucket's list (an index without a window: every segment reaches some bucket). One scan
+/// of the grown segments gives (bucket, segment) pairs in segment order, and a stable counting
+/// sort by bucket keeps each bucket's list in (tube, segment) order.
+fn eager_lists(buckets: &Grid, segs: &[Seg], first: &[u32], half_diagonal: f64) -> Lists {
+    let mut count = vec![0u32; buckets.len() + 1];
+    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(16 * segs.len());
+    for (g, sg) in segs.iter().enumerate() {
+        sg.grown(half_diagonal).scan(buckets, |i, j| {
+            let b = j * buckets.nx + i;
+            count[b + 1] += 1;
+            pairs.push((b as u32, g as u32));
+        });
+    }
+    for b in 0..buckets.len() {
+        count[b + 1] += count[b];
+    }
+    let mut fill = count.clone();
+    let mut items = vec![(0, 0); pairs.len()];
+    let owner: Vec<u32> = owners(segs, first).map(|(t, _)| t).collect();
+    for &(b, g) in &pairs {
+        items[fill[b as usize] as usize] = (owner[g as usize], g);
+        fill[b as usize] += 1;
+    }
+    Lists::Eager { start: count, items }
+}
+
+/// Each global segment index with its tube, in order.
+fn owners<'a>(segs: &'a [Seg], first: &'a [u32]) -> impl Iterator<Item = (u32, u32)> + 'a {
+    first.iter().enumerate().flat_map(move |(t, &w)| {
+        let end = first.get(t + 1).copied().unwrap_or(segs.len() as u32);
+        (w..end).map(move |g| (t as u32, g))
+    })
+}
+
+impl Lazy {
+    /// Empty lists for `buckets`, and the coarse cells of the chunks of `segs` (tubes starting
+    /// at `first`) that reach `reached` (where the buckets can be met).
+    fn new(buckets: &Grid, segs: &[Seg], first: &[u32], reached: Aabb, half_diagonal: f64) -> Lazy {
+        let mut chunks = Vec::new();
+        for (t, &w) in first.iter().enumerate() {
+            let end = first.get(t + 1).copied().unwrap_or(segs.len() as u32);
+            let mut k = w;
+            while k < end {
+                let stop = (k + CHUNK as u32).min(end);
+                let mut aabb = Aabb::empty();
+                for sg in &segs[k as usize..stop as usize] {
+                    let b = sg.grown(half_diagonal).aabb();
+                    aabb.include(b.min);
+                    aabb.include(b.max);
+                }
+                if aabb.meets(&reached) {
+                    chunks.push(Chunk { tube: t as u32, first: k, end: stop, aabb });
+                }
+                k = stop;
+            }
+        }
+        let res = buckets.resolution * COARSE as f64;
+        let cells = Grid {
+            x0: buckets.x0,
+            y0: buckets.y0,
+            resolution: res,
+            nx: buckets.nx.div_ceil(COARSE),
+            ny: buckets.ny.div_ceil(COARSE),
+        };
+        // The cells a box meets (clamped to the grid), as column and row ranges.
+        let span = |lo: f64, hi: f64, origin: f64, n: usize| {
+            let a = ((lo - origin) / res).floor().max(0.0) as usize;
+            let b = (((hi - origin) / res).floor().max(-1.0) + 1.0).min(n as f64) as usize;
+            a.min(n)..b
+        };
+        let mut count = vec![0u32; cells.len() + 1];
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(4 * chunks.len());
+        for (c, ch) in chunks.iter().enumerate() {
+            for j in span(ch.aabb.min.y, ch.aabb.max.y, cells.y0, cells.ny) {
+                for i in span(ch.aabb.min.x, ch.aabb.max.x, cells.x0, cells.nx) {
+                    let cell = j * cells.nx + i;
+                    count[cell + 1] += 1;
+                    pairs.push((cell as u32, c as u32));
+                }
+            }
+        }
+        for c in 0..cells.len() {
+            count[c + 1] += count[c];
+        }
+        let mut fill = count.clone();
+        let mut chunk_ids = vec![0; pairs.len()];
+        for &(cell, c) in &pairs {
+            chunk_ids[fill[cell as usize] as usize] = c;
+            fill[cell as usize] += 1;
+        }
+        let lists = (0..buckets.len()).map(|_| OnceLock::new()).collect();
+        Lazy { lists, cells, start: count, chunk_ids, chunks, half_diagonal }
+    }
+
+    /// Bucket `b`'s list: the segments of the chunks of its centre's coarse cell whose grown
+    /// rectangle holds that centre, in (tube, segment) order.
+    fn list(&self, buckets: &Grid, segs: &[Seg], b: usize) -> &[Entry] {
+        self.lists[b].get_or_init(|| {
+            let (i, j) = (b % buckets.nx, b / buckets.nx);
+            let c = buckets.center(i, j);
+            // The coarse cells share the buckets' origin: bucket (i, j) lies in cell (i, j) / COARSE.
+            let cell = (j / COARSE) * self.cells.nx + i / COARSE;
+            let mut out = Vec::new();
+            for &k in &self.chunk_ids[self.start[cell] as usize..self.start[cell + 1] as usize] {
+                let ch = &self.chunks[k as usize];
+                if !ch.aabb.contains(c) {
+                    continue;
+                }
+                for g in ch.first..ch.end {
+                    if segs[g as usize].grown(self.half_diagonal).foot(c).is_some() {
+                        out.push((ch.tube, g));
+                    }
+                }
+            }
+            out.into_boxed_slice()
+        })
     }
 }

@@ -303,16 +303,25 @@ fn scene_grid_equals_point_evaluation() {
     }
 }
 
-/// A point-query index cut to a window around the ego (a planning cycle's) answers exactly as
-/// the whole scene's, inside the window, across its edge and far outside it.
+/// A point-query index cut to a window around the ego (a planning cycle's, whose bucket lists
+/// are filled on first query from coarse cells) answers exactly as the whole scene's eager
+/// index, inside the window, across its edge and far outside it; for a window within one
+/// coarse cell and one spanning several.
 #[test]
 fn a_windowed_point_index_gives_the_same_field_everywhere() {
     let cfg = Config::default();
-    for name in ["intersection_left_turn", "pedestrian_crosswalk", "cut_in", "multi_lane"] {
+    for (name, half) in [
+        ("intersection_left_turn", 12.0),
+        ("pedestrian_crosswalk", 12.0),
+        ("cut_in", 12.0),
+        ("multi_lane", 12.0),
+        ("intersection_left_turn", 40.0),
+        ("multi_lane", 40.0),
+    ] {
         let (sc, whole) = scene_field(name, &cfg);
         let (_, cut) = scene_field(name, &cfg);
         let c = sc.ego.start_centre();
-        cut.prepare_point_queries_within(planner::geometry::Aabb { min: c, max: c }.expanded(12.0));
+        cut.prepare_point_queries_within(planner::geometry::Aabb { min: c, max: c }.expanded(half));
         let grid = Grid::centred(c, 70.0, 70.0, 0.35);
         let mut nonzero = 0;
         for j in 0..grid.ny {
