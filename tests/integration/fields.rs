@@ -493,3 +493,56 @@ fn ablation_switches() {
     };
     assert!((sigma(&f5) - sigma(&f4) - 0.05 * 15.0).abs() < 1e-12);
 }
+
+/// On real corpus scenes (a town with many lanes, a dense highway), a planning cycle's
+/// perception (the field indexed lazily over the ego's reach) gives the same values as one
+/// indexed over the whole scene everywhere within that reach (on a coarse grid over it and a
+/// fine one at the ego), and the same cold plan.
+#[test]
+fn a_cycles_lazily_indexed_field_equals_the_whole_scenes_on_corpus_files() {
+    use planner::plan::Perception;
+    let cfg = Config::default();
+    for name in ["ARG_Carcarana-6_5_I-1-1.cr", "USA_US101-24_1_T-1"] {
+        let f = crate::common::root().join(format!("../shared/data/commonroad/corpus/{name}.xml"));
+        let sc = planner::io::scenario::load(&f).expect("corpus file");
+        let road = Perception::road(&sc.map, &sc.ego, &cfg);
+        let near = Perception::reach(&sc.ego.start, &sc.ego, &cfg);
+        let cut = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, Some(near));
+        let whole = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, None);
+        let (w, h) = (near.max.x - near.min.x + 20.0, near.max.y - near.min.y + 20.0);
+        let grid = Grid::centred((near.min + near.max) / 2.0, w, h, 0.77);
+        for j in 0..grid.ny {
+            for i in 0..grid.nx {
+                let p = grid.center(i, j);
+                if !near.contains(p) {
+                    continue;
+                }
+                for tau in [None, Some(0.0), Some(2.1)] {
+                    let (a, b) = (whole.field.value_grad_split_at(p, tau), cut.field.value_grad_split_at(p, tau));
+                    assert_eq!(a, b, "{name} at {p:?}, tau {tau:?}");
+                }
+            }
+        }
+        let fine = Grid::centred(sc.ego.start_centre(), 12.0, 12.0, 0.05);
+        for j in 0..fine.ny {
+            for i in 0..fine.nx {
+                let p = fine.center(i, j);
+                let (a, b) =
+                    (whole.field.value_grad_split_at(p, Some(0.0)), cut.field.value_grad_split_at(p, Some(0.0)));
+                assert_eq!(a, b, "{name} near the ego at {p:?}");
+            }
+        }
+        let plan = |perception: &Perception| {
+            let mut planner = planner::plan::Planner::new(&sc.ego, &sc.map, &cfg);
+            let snap = planner::plan::Snapshot {
+                t: 0.0,
+                state: sc.ego.start,
+                u_prev: planner::plan::model::Input::zeros(),
+                perception,
+            };
+            planner.plan(&snap, None)
+        };
+        let (a, b) = (plan(&whole), plan(&cut));
+        assert_eq!(a.inputs, b.inputs, "{name}: the cold plans differ");
+    }
+}
