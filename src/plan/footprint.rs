@@ -41,6 +41,21 @@ pub struct FootprintRisk {
     pub agents: Aggregate,
 }
 
+impl Aggregate {
+    /// No risk.
+    pub const ZERO: Aggregate = Aggregate {
+        value: 0.0,
+        peak: 0.0,
+        grad: Vector3::new(0.0, 0.0, 0.0),
+        hess: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+}
+
+impl FootprintRisk {
+    /// No risk.
+    pub const ZERO: FootprintRisk = FootprintRisk { total: Aggregate::ZERO, agents: Aggregate::ZERO };
+}
+
 /// Aggregates sample values and pose gradients.
 fn aggregate(vals: &[f64], grads: &[Vector3<f64>], agg: FootprintAggregation, sharpness: f64) -> Aggregate {
     let n_s = vals.len();

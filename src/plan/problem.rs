@@ -196,9 +196,16 @@ impl Problem<'_> {
 
     /// Data of state `x` at step `k`.
     pub fn step_data(&self, k: usize, x: &State) -> StepData {
+        let mut d = self.step_data_without_field(k, x);
+        self.add_field(k, x, &mut d);
+        d
+    }
+
+    /// Fills the field's part of `d` (the footprint risk and its samples) at state `x`, step `k`.
+    pub fn add_field(&self, k: usize, x: &State, d: &mut StepData) {
         let p = self.params;
         let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
-        let (risk, samples) = self.footprint.risk_samples(
+        (d.risk, d.samples) = self.footprint.risk_samples(
             self.field,
             x[0],
             x[1],
@@ -209,6 +216,11 @@ impl Problem<'_> {
             p.footprint_aggregation,
             p.smooth_max_sharpness,
         );
+    }
+
+    /// The data of state `x` at step `k` but the field's: its risk is zero and it has no
+    /// samples until [`Problem::add_field`] (the field's queries are most of a state's cost).
+    pub fn step_data_without_field(&self, k: usize, x: &State) -> StepData {
         let c = self.footprint.center(x[0], x[1], x[YAW]);
         let rp = self.profile.project(c);
         // dc/dyaw = offset * (-sin, cos).
@@ -218,8 +230,8 @@ impl Problem<'_> {
         let yaw_ref = x[YAW] + wrap_angle(rp.heading - x[YAW]);
         let (keep_out, intrusion) = self.keep_out(k, x);
         StepData {
-            risk,
-            samples,
+            risk: FootprintRisk::ZERO,
+            samples: Vec::new(),
             rp,
             e,
             e_grad,

@@ -56,6 +56,11 @@ impl Term {
         }
     }
 
+    /// Whether the term reads the field's part of a state's data (its footprint risk).
+    pub fn reads_field(self) -> bool {
+        matches!(self, Term::Risk | Term::Soft(SlackKind::RiskBudget))
+    }
+
     /// The term's value on states `xs`, inputs `us` and the states' data `steps`: the input
     /// terms' [`Term::of_inputs`], or the sum of the state terms' [`Term::at_state`] over the
     /// states.

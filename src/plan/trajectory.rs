@@ -31,24 +31,36 @@ impl Problem<'_> {
 
     /// As [`Problem::evaluate`], but gives up (`None`) as soon as the cost is sure to exceed
     /// `bound`: every state term is a sum of non-negative parts, one per state (see
-    /// [`Term::at_state`]), so the input terms plus the parts of the states rolled out so far
-    /// bound the cost from below. A trajectory that is returned has the cost `evaluate` gives;
-    /// one that is not costs more than `bound` (by more than a relative 1e-9, which covers the
-    /// different order of summation). Choosing the cheapest of several candidates, each
-    /// evaluated against the cheapest so far, skips most of the losers' field queries.
+    /// [`Term::at_state`]), so the input terms plus any of the states' parts bound the cost from
+    /// below. The parts that need no field query come first, for every state (a guess that
+    /// tracks the route badly is dropped before any query), then the field's, state by state. A
+    /// trajectory that is returned has the cost `evaluate` gives; one that is not costs more
+    /// than `bound` (by more than a relative 1e-9, which covers the different order of
+    /// summation). Choosing the cheapest of several candidates, each evaluated against the
+    /// cheapest so far, skips most of the losers' field queries.
     pub fn evaluate_within(&self, us: Vec<Input>, bound: f64) -> Option<Trajectory> {
         let us = self.clamped(us);
         let xs = self.model.rollout(&self.x0, &us, self.params.dt);
         let limit = bound + 1e-9 * bound.abs().max(1.0);
         let mut lower: f64 = Term::ALL.iter().map(|t| t.of_inputs(self, &us)).sum();
+        let parts = |k: usize, x: &State, d: &StepData, field: bool| -> f64 {
+            Term::ALL.iter().filter(|t| t.reads_field() == field).map(|t| t.at_state(self, k, x, d)).sum()
+        };
         let mut steps = Vec::with_capacity(xs.len());
         for (k, x) in xs.iter().enumerate() {
-            let d = self.step_data(k, x);
-            lower += Term::ALL.iter().map(|t| t.at_state(self, k, x, &d)).sum::<f64>();
+            let d = self.step_data_without_field(k, x);
+            lower += parts(k, x, &d, false);
             if lower > limit {
                 return None;
             }
             steps.push(d);
+        }
+        for (k, (x, d)) in xs.iter().zip(steps.iter_mut()).enumerate() {
+            self.add_field(k, x, d);
+            lower += parts(k, x, d, true);
+            if lower > limit {
+                return None;
+            }
         }
         let cost = self.cost(&xs, &us, &steps);
         Some(Trajectory { xs, us, steps, cost })

@@ -125,6 +125,13 @@ fn bounded_rollouts_leave_out_only_costlier_guesses() {
             assert_eq!(within.xs, full.xs, "{name}");
             assert!(p.evaluate_within(us.clone(), 0.999 * c - 1e-6).is_none(), "{name}: cost {c} above the bound");
         }
+        // A state's data split into the part without the field (checked first) and the field's
+        // is the whole.
+        for (k, x) in go.xs.iter().enumerate() {
+            let mut d = p.step_data_without_field(k, x);
+            p.add_field(k, x, &mut d);
+            assert_eq!(d, go.steps[k], "{name}: state {k}");
+        }
         let kept = p.initial_guesses(f64::INFINITY, false);
         let cheapest = kept.iter().map(|t| t.cost.total).fold(f64::INFINITY, f64::min);
         for t in &fulls {
