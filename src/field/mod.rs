@@ -128,6 +128,28 @@ struct PointIndex {
     segments: index::SegmentIndex,
 }
 
+/// Where each MAF mode starts at one prediction time (see [`ModeField::station_at`]), by the
+/// mode's number in the point index: none kept, or computed on a mode's first query.
+enum Starts {
+    None,
+    Cached(Vec<f64>),
+}
+
+impl Starts {
+    #[inline]
+    fn get(&mut self, i: usize, compute: impl FnOnce() -> f64) -> f64 {
+        match self {
+            Starts::None => compute(),
+            Starts::Cached(v) => {
+                if v[i].is_nan() {
+                    v[i] = compute();
+                }
+                v[i]
+            }
+        }
+    }
+}
+
 /// The field at a point split into agents (MAF + VRF) and road (RPF): (value, gradient) each.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Split {
@@ -251,15 +273,16 @@ impl Field {
 
     /// Calls `f(tube, foot)` for every MAF mode and RPF lane covering `p`, in index order: from
     /// the index's buckets where they reach, else by searching every tube (the same feet).
+    /// The tube's number `i` in the index comes first.
     #[inline]
-    fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(TubeRef, &tube::Foot)) {
+    fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, TubeRef, &tube::Foot)) {
         let idx = self.point_index();
         if idx.segments.covers(p) {
-            idx.segments.for_each_foot(p, |t, foot| f(idx.tubes[t], foot));
+            idx.segments.for_each_foot(p, |t, foot| f(t, idx.tubes[t], foot));
         } else {
-            for &t in &idx.tubes {
+            for (i, &t) in idx.tubes.iter().enumerate() {
                 if let Some(foot) = self.tube(t).nearest(p) {
-                    f(t, &foot);
+                    f(i, t, &foot);
                 }
             }
         }
@@ -313,6 +336,34 @@ impl Field {
         selected: Option<&[bool]>,
         cost_weights: Option<&[f64]>,
     ) -> Split {
+        self.split_with(p, tau, selected, cost_weights, &mut Starts::None)
+    }
+
+    /// [`Field::value_grad_split_masked`] at each of `points` (one footprint's samples): the
+    /// same values, with each mode's start at `tau` computed once for all the points.
+    pub fn value_grad_split_masked_at_points<'a>(
+        &'a self,
+        points: impl Iterator<Item = Vec2> + 'a,
+        tau: Option<f64>,
+        selected: Option<&'a [bool]>,
+        cost_weights: Option<&'a [f64]>,
+    ) -> impl Iterator<Item = Split> + 'a {
+        let mut starts = match tau {
+            Some(_) => Starts::Cached(vec![f64::NAN; self.point_index().tubes.len()]),
+            None => Starts::None,
+        };
+        points.map(move |p| self.split_with(p, tau, selected, cost_weights, &mut starts))
+    }
+
+    #[inline]
+    fn split_with(
+        &self,
+        p: Vec2,
+        tau: Option<f64>,
+        selected: Option<&[bool]>,
+        cost_weights: Option<&[f64]>,
+        starts: &mut Starts,
+    ) -> Split {
         let mut agents = (0.0, Vec2::zeros());
         let mut others = (0.0, Vec2::zeros());
         let mut weighted = (0.0, Vec2::zeros());
@@ -332,11 +383,11 @@ impl Field {
                 weighted.1 += fg * weight(i);
             }
         }
-        self.for_each_foot(p, |t, foot| match t {
+        self.for_each_foot(p, |i, t, foot| match t {
             TubeRef::Mode { agent, mode } => {
                 if let Component::Maf(modes) = &self.agents[agent as usize].component {
                     let m = &modes[mode as usize];
-                    if tau.is_none_or(|t| m.foot_station(foot) >= m.station_at(t)) {
+                    if tau.is_none_or(|t| m.foot_station(foot) >= starts.get(i, || m.station_at(t))) {
                         let (fv, fg) = m.value_grad_at(p, foot);
                         let acc = if pick(agent as usize) { &mut agents } else { &mut others };
                         acc.0 += fv;
@@ -372,7 +423,7 @@ impl Field {
                 hess += h * weight(i);
             }
         }
-        self.for_each_foot(p, |t, foot| match t {
+        self.for_each_foot(p, |_, t, foot| match t {
             TubeRef::Mode { agent, mode } => {
                 let w = weight(agent as usize);
                 if let (Component::Maf(modes), true) = (&self.agents[agent as usize].component, w != 0.0) {

@@ -184,9 +184,9 @@ impl Footprint {
         let (mut tv, mut tg, mut av, mut ag) =
             (Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s), Vec::with_capacity(n_s));
         let mut world = Vec::with_capacity(n_s);
-        for b in &self.samples {
-            let p = v2(x, y) + h * b.x + n * b.y;
-            let s = field.value_grad_split_masked(p, tau, selected, cost_weights);
+        let points = self.samples.iter().map(|b| v2(x, y) + h * b.x + n * b.y);
+        let splits = field.value_grad_split_masked_at_points(points, tau, selected, cost_weights);
+        for (b, s) in self.samples.iter().zip(splits) {
             // dp/dyaw for a body point b = b.x n - b.y h.
             let dp_dyaw = n * b.x - h * b.y;
             let pose = |g: Vec2| Vector3::new(g.x, g.y, g.dot(&dp_dyaw));

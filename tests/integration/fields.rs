@@ -497,7 +497,8 @@ fn ablation_switches() {
 /// On real corpus scenes (a town with many lanes, a dense highway), a planning cycle's
 /// perception (the field indexed lazily over the ego's reach) gives the same values as one
 /// indexed over the whole scene everywhere within that reach (on a coarse grid over it and a
-/// fine one at the ego), and the same cold plan.
+/// fine one at the ego), points queried together the values they get alone, and the same cold
+/// plan.
 #[test]
 fn a_cycles_lazily_indexed_field_equals_the_whole_scenes_on_corpus_files() {
     use planner::plan::Perception;
@@ -531,6 +532,15 @@ fn a_cycles_lazily_indexed_field_equals_the_whole_scenes_on_corpus_files() {
                     (whole.field.value_grad_split_at(p, Some(0.0)), cut.field.value_grad_split_at(p, Some(0.0)));
                 assert_eq!(a, b, "{name} near the ego at {p:?}");
             }
+        }
+        // Queried together (a footprint's samples), the points get the values they get alone.
+        for j in (0..fine.ny).step_by(7) {
+            let row: Vec<Vec2> = (0..fine.nx).map(|i| fine.center(i, j)).collect();
+            let together: Vec<_> =
+                cut.field.value_grad_split_masked_at_points(row.iter().copied(), Some(2.1), None, None).collect();
+            let alone: Vec<_> =
+                row.iter().map(|&p| cut.field.value_grad_split_masked(p, Some(2.1), None, None)).collect();
+            assert_eq!(together, alone, "{name} row {j}");
         }
         let plan = |perception: &Perception| {
             let mut planner = planner::plan::Planner::new(&sc.ego, &sc.map, &cfg);
