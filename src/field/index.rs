@@ -174,26 +174,33 @@ impl SegmentIndex {
 /// of the grown segments gives (bucket, segment) pairs in segment order, and a stable counting
 /// sort by bucket keeps each bucket's list in (tube, segment) order.
 fn eager_lists(buckets: &Grid, segs: &[Seg], first: &[u32], half_diagonal: f64) -> Lists {
-    let mut count = vec![0u32; buckets.len() + 1];
     let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(16 * segs.len());
     for (g, sg) in segs.iter().enumerate() {
-        sg.grown(half_diagonal).scan(buckets, |i, j| {
-            let b = j * buckets.nx + i;
-            count[b + 1] += 1;
-            pairs.push((b as u32, g as u32));
-        });
+        sg.grown(half_diagonal).scan(buckets, |i, j| pairs.push(((j * buckets.nx + i) as u32, g as u32)));
     }
-    for b in 0..buckets.len() {
-        count[b + 1] += count[b];
-    }
-    let mut fill = count.clone();
-    let mut items = vec![(0, 0); pairs.len()];
+    let (start, by_bucket) = by_bin(buckets.len(), &pairs);
     let owner: Vec<u32> = owners(segs, first).map(|(t, _)| t).collect();
-    for &(b, g) in &pairs {
-        items[fill[b as usize] as usize] = (owner[g as usize], g);
+    let items = by_bucket.into_iter().map(|g| (owner[g as usize], g)).collect();
+    Lists::Eager { start, items }
+}
+
+/// A stable counting sort of (bin, value) pairs by bin: `values[start[b]..start[b + 1]]` are bin
+/// b's values, in the pairs' order.
+fn by_bin(bins: usize, pairs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; bins + 1];
+    for &(b, _) in pairs {
+        start[b as usize + 1] += 1;
+    }
+    for b in 0..bins {
+        start[b + 1] += start[b];
+    }
+    let mut fill = start.clone();
+    let mut values = vec![0; pairs.len()];
+    for &(b, v) in pairs {
+        values[fill[b as usize] as usize] = v;
         fill[b as usize] += 1;
     }
-    Lists::Eager { start: count, items }
+    (start, values)
 }
 
 /// Each global segment index with its tube, in order.
@@ -240,28 +247,17 @@ impl Lazy {
             let b = (((hi - origin) / res).floor().max(-1.0) + 1.0).min(n as f64) as usize;
             a.min(n)..b
         };
-        let mut count = vec![0u32; cells.len() + 1];
         let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(4 * chunks.len());
         for (c, ch) in chunks.iter().enumerate() {
             for j in span(ch.aabb.min.y, ch.aabb.max.y, cells.y0, cells.ny) {
                 for i in span(ch.aabb.min.x, ch.aabb.max.x, cells.x0, cells.nx) {
-                    let cell = j * cells.nx + i;
-                    count[cell + 1] += 1;
-                    pairs.push((cell as u32, c as u32));
+                    pairs.push(((j * cells.nx + i) as u32, c as u32));
                 }
             }
         }
-        for c in 0..cells.len() {
-            count[c + 1] += count[c];
-        }
-        let mut fill = count.clone();
-        let mut chunk_ids = vec![0; pairs.len()];
-        for &(cell, c) in &pairs {
-            chunk_ids[fill[cell as usize] as usize] = c;
-            fill[cell as usize] += 1;
-        }
+        let (start, chunk_ids) = by_bin(cells.len(), &pairs);
         let lists = (0..buckets.len()).map(|_| OnceLock::new()).collect();
-        Lazy { lists, cells, start: count, chunk_ids, chunks, half_diagonal }
+        Lazy { lists, cells, start, chunk_ids, chunks, half_diagonal }
     }
 
     /// Bucket `b`'s list: the segments of the chunks of its centre's coarse cell whose grown
