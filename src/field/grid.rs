@@ -41,7 +41,6 @@ impl Grid {
     /// Centre of cell (i, j).
     #[inline]
     pub fn center(&self, i: usize, j: usize) -> Vec2 {
-        // Signed conversions: one instruction each, where unsigned 64-bit needs several.
         // Signed conversions are one instruction each; unsigned 64-bit ones take several.
         v2(self.x0 + (i as i64 as f64 + 0.5) * self.resolution, self.y0 + (j as i64 as f64 + 0.5) * self.resolution)
     }
