@@ -179,7 +179,7 @@ fn eager_lists(buckets: &Grid, segs: &[Seg], first: &[u32], half_diagonal: f64) 
         sg.grown(half_diagonal).scan(buckets, |i, j| pairs.push(((j * buckets.nx + i) as u32, g as u32)));
     }
     let (start, by_bucket) = by_bin(buckets.len(), &pairs);
-    let owner: Vec<u32> = owners(segs, first).map(|(t, _)| t).collect();
+    let owner: Vec<u32> = tube_ranges(first, segs.len()).flat_map(|(t, r)| r.map(move |_| t)).collect();
     let items = by_bucket.into_iter().map(|g| (owner[g as usize], g)).collect();
     Lists::Eager { start, items }
 }
@@ -203,12 +203,9 @@ fn by_bin(bins: usize, pairs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
     (start, values)
 }
 
-/// Each global segment index with its tube, in order.
-fn owners<'a>(segs: &'a [Seg], first: &'a [u32]) -> impl Iterator<Item = (u32, u32)> + 'a {
-    first.iter().enumerate().flat_map(move |(t, &w)| {
-        let end = first.get(t + 1).copied().unwrap_or(segs.len() as u32);
-        (w..end).map(move |g| (t as u32, g))
-    })
+/// Each tube with the global indices of its segments (`first` the tubes' first, `n` segments in all).
+fn tube_ranges(first: &[u32], n: usize) -> impl Iterator<Item = (u32, std::ops::Range<u32>)> + '_ {
+    first.iter().enumerate().map(move |(t, &w)| (t as u32, w..first.get(t + 1).copied().unwrap_or(n as u32)))
 }
 
 impl Lazy {
@@ -216,9 +213,8 @@ impl Lazy {
     /// at `first`) that reach `reached` (where the buckets can be met).
     fn new(buckets: &Grid, segs: &[Seg], first: &[u32], reached: Aabb, half_diagonal: f64) -> Lazy {
         let mut chunks = Vec::new();
-        for (t, &w) in first.iter().enumerate() {
-            let end = first.get(t + 1).copied().unwrap_or(segs.len() as u32);
-            let mut k = w;
+        for (t, range) in tube_ranges(first, segs.len()) {
+            let (mut k, end) = (range.start, range.end);
             while k < end {
                 let stop = (k + CHUNK as u32).min(end);
                 let mut aabb = Aabb::empty();
@@ -228,7 +224,7 @@ impl Lazy {
                     aabb.include(b.max);
                 }
                 if aabb.meets(&reached) {
-                    chunks.push(Chunk { tube: t as u32, first: k, end: stop, aabb });
+                    chunks.push(Chunk { tube: t, first: k, end: stop, aabb });
                 }
                 k = stop;
             }

@@ -271,9 +271,9 @@ impl Field {
         })
     }
 
-    /// Calls `f(tube, foot)` for every MAF mode and RPF lane covering `p`, in index order: from
-    /// the index's buckets where they reach, else by searching every tube (the same feet).
-    /// The tube's number `i` in the index comes first.
+    /// Calls `f(i, tube, foot)` for every MAF mode and RPF lane covering `p`, `i` being the
+    /// tube's number in the index, in index order: from the index's buckets where they reach,
+    /// else by searching every tube (the same feet).
     #[inline]
     fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, TubeRef, &tube::Foot)) {
         let idx = self.point_index();
