@@ -9,6 +9,12 @@
 //! predicted mode (a quarter of a cycle on the corpus' dense highway files). The lazy lists are
 //! found from coarse cells of chunks of consecutive segments, and hold the same segments in the
 //! same order as the eager ones, so both answer alike.
+//!
+//! A list is kept as runs, one per tube, each with the largest end station of its segments: a
+//! query that counts a tube's feet only from some station on (a MAF mode at a prediction time
+//! starts where its agent has got to) passes over a run that ends before it without testing its
+//! segments. The nearest foot of such a run lies behind that station too, so the answers are
+//! the same as testing it.
 
 use std::sync::OnceLock;
 
@@ -47,19 +53,36 @@ pub struct SegmentIndex {
 /// A bucket's (tube, global segment) pairs.
 type Entry = (u32, u32);
 
-/// Each bucket's entries.
+/// One tube's entries in a bucket's list: the list's segment ids up to `end` (from the previous
+/// run's end), and the largest end station (`s0 + len`) among those segments.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Run {
+    tube: u32,
+    end: u32,
+    max_end: f64,
+}
+
+/// Each bucket's runs.
 #[derive(Debug, Clone, PartialEq)]
 enum Lists {
-    /// Filled at build: `items[start[b]..start[b + 1]]` are bucket b's.
-    Eager { start: Vec<u32>, items: Vec<Entry> },
+    /// Filled at build: `runs[start[b]..start[b + 1]]` are bucket b's, their ends indexing `segs`
+    /// (the buckets' segment ids one after another).
+    Eager { start: Vec<u32>, runs: Vec<Run>, segs: Vec<u32> },
     /// Filled on each bucket's first query.
     Lazy(Box<Lazy>),
+}
+
+/// A lazily filled bucket's runs, their ends indexing its `segs`.
+#[derive(Debug, Clone, PartialEq)]
+struct List {
+    runs: Box<[Run]>,
+    segs: Box<[u32]>,
 }
 
 /// The lazy lists, and the coarse cells their fill searches.
 #[derive(Debug, Clone, PartialEq)]
 struct Lazy {
-    lists: Vec<OnceLock<Box<[Entry]>>>,
+    lists: Vec<OnceLock<List>>,
     /// Coarse cells over the buckets ([`COARSE`] buckets a side).
     cells: Grid,
     /// `chunk_ids[start[c]..start[c + 1]]`: the chunks whose box meets cell c, in chunk order.
@@ -98,7 +121,7 @@ impl SegmentIndex {
         if ext.is_empty() {
             return SegmentIndex {
                 buckets: Grid { x0: 0.0, y0: 0.0, resolution: BUCKET, nx: 0, ny: 0 },
-                lists: Lists::Eager { start: vec![0], items: vec![] },
+                lists: Lists::Eager { start: vec![0], runs: vec![], segs: vec![] },
                 segs: vec![],
                 first: vec![],
                 complete,
@@ -142,30 +165,65 @@ impl SegmentIndex {
         Some(fy as usize * g.nx + fx as usize)
     }
 
-    /// Calls `f(tube, foot)` for every tube covering `p`, with the foot `Tube::nearest` gives
-    /// (ties to the earlier segment); only where [`SegmentIndex::covers`] `p`.
+    /// Calls `f(tube, foot, from)` for every tube covering `p`, with the foot `Tube::nearest`
+    /// gives (ties to the earlier segment), in tube order; only where [`SegmentIndex::covers`]
+    /// `p`. `from(tube)` is the station before which the caller counts the tube's feet for
+    /// nothing (`f64::NEG_INFINITY`: none): a tube whose segments here all end before it is
+    /// passed over, since its nearest foot lies there too.
     #[inline]
-    pub fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, &Foot)) {
+    pub fn for_each_foot(&self, p: Vec2, mut from: impl FnMut(usize) -> f64, mut f: impl FnMut(usize, &Foot, f64)) {
         let Some(b) = self.bucket(p) else { return };
-        let items = match &self.lists {
-            Lists::Eager { start, items } => &items[start[b] as usize..start[b + 1] as usize],
-            Lists::Lazy(lazy) => lazy.list(&self.buckets, &self.segs, b),
-        };
-        let mut current: Option<(u32, Foot)> = None;
-        for &(t, k) in items {
-            if let Some((ct, foot)) = current.take_if(|(ct, _)| *ct != t) {
-                f(ct as usize, &foot);
+        let (runs, ids, mut begin) = match &self.lists {
+            Lists::Eager { start, runs, segs } => {
+                let (lo, hi) = (start[b] as usize, start[b + 1] as usize);
+                (&runs[lo..hi], &segs[..], if lo == 0 { 0 } else { runs[lo - 1].end })
             }
-            if let Some((along, d2)) = self.segs[k as usize].foot(p) {
-                let seg = (k - self.first[t as usize]) as usize;
-                match &mut current {
-                    Some((_, best)) if d2 >= best.d2 => {}
-                    _ => current = Some((t, Foot { seg, along, d2 })),
+            Lists::Lazy(lazy) => {
+                let list = lazy.list(&self.buckets, &self.segs, b);
+                (&list.runs[..], &list.segs[..], 0)
+            }
+        };
+        for run in runs {
+            let ks = &ids[begin as usize..run.end as usize];
+            begin = run.end;
+            let t = run.tube as usize;
+            let station = from(t);
+            if run.max_end < station {
+                continue;
+            }
+            let first = self.first[t];
+            let mut best: Option<Foot> = None;
+            for &k in ks {
+                if let Some((along, d2)) = self.segs[k as usize].foot(p) {
+                    if best.is_none_or(|b| d2 < b.d2) {
+                        best = Some(Foot { seg: (k - first) as usize, along, d2 });
+                    }
                 }
             }
+            if let Some(foot) = best {
+                f(t, &foot, station);
+            }
         }
-        if let Some((ct, foot)) = current {
-            f(ct as usize, &foot);
+    }
+}
+
+/// Appends the runs of one bucket's `entries` (in (tube, segment) order) to `runs` and their
+/// segment ids to `ids` (the runs' ends index `ids`).
+fn push_runs(segs: &[Seg], entries: impl Iterator<Item = Entry>, runs: &mut Vec<Run>, ids: &mut Vec<u32>) {
+    let start = runs.len();
+    for (t, k) in entries {
+        let sg = &segs[k as usize];
+        // A foot's station is at most s0 + len (its distance along is clamped to the segment).
+        let end = sg.s0 + sg.len;
+        ids.push(k);
+        let offset = ids.len() as u32;
+        let ours = runs.len() > start;
+        match runs.last_mut() {
+            Some(r) if ours && r.tube == t => {
+                r.end = offset;
+                r.max_end = r.max_end.max(end);
+            }
+            _ => runs.push(Run { tube: t, end: offset, max_end: end }),
         }
     }
 }
@@ -180,8 +238,14 @@ fn eager_lists(buckets: &Grid, segs: &[Seg], first: &[u32], half_diagonal: f64) 
     }
     let (start, by_bucket) = by_bin(buckets.len(), &pairs);
     let owner: Vec<u32> = tube_ranges(first, segs.len()).flat_map(|(t, r)| r.map(move |_| t)).collect();
-    let items = by_bucket.into_iter().map(|g| (owner[g as usize], g)).collect();
-    Lists::Eager { start, items }
+    let (mut run_start, mut runs, mut ids) = (Vec::with_capacity(buckets.len() + 1), Vec::new(), Vec::new());
+    run_start.push(0);
+    for b in 0..buckets.len() {
+        let items = &by_bucket[start[b] as usize..start[b + 1] as usize];
+        push_runs(segs, items.iter().map(|&g| (owner[g as usize], g)), &mut runs, &mut ids);
+        run_start.push(runs.len() as u32);
+    }
+    Lists::Eager { start: run_start, runs, segs: ids }
 }
 
 /// A stable counting sort of (bin, value) pairs by bin: `values[start[b]..start[b + 1]]` are bin
@@ -258,7 +322,7 @@ impl Lazy {
 
     /// Bucket `b`'s list: the segments of the chunks of its centre's coarse cell whose grown
     /// rectangle holds that centre, in (tube, segment) order.
-    fn list(&self, buckets: &Grid, segs: &[Seg], b: usize) -> &[Entry] {
+    fn list(&self, buckets: &Grid, segs: &[Seg], b: usize) -> &List {
         self.lists[b].get_or_init(|| {
             let (i, j) = (b % buckets.nx, b / buckets.nx);
             let c = buckets.center(i, j);
@@ -276,7 +340,9 @@ impl Lazy {
                     }
                 }
             }
-            out.into_boxed_slice()
+            let (mut runs, mut ids) = (Vec::new(), Vec::new());
+            push_runs(segs, out.into_iter(), &mut runs, &mut ids);
+            List { runs: runs.into_boxed_slice(), segs: ids.into_boxed_slice() }
         })
     }
 }

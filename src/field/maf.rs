@@ -148,8 +148,14 @@ impl ModeField {
         let raw: Vec<f64> = (0..st.len()).map(|k| growth * st[k] + p.k_v * speeds[k].abs() + p.c).collect();
         let sig = |k: usize| raw[k].clamp(p.sigma_min, p.sigma_max);
         let tube = Tube::new(line.points(), |k| p.cutoff_sigmas * sig(k).max(sig(k + 1)), |k| p.cutoff_sigmas * sig(k));
+        // Each segment's start station is the tube's (the same sums as the line's stations): the
+        // point index bounds a foot's station by its segment's `s0 + len`.
         let shapes = (0..st.len() - 1)
-            .map(|k| SegShape { s0: st[k], sigma0: raw[k], sigma_slope: (raw[k + 1] - raw[k]) / (st[k + 1] - st[k]) })
+            .map(|k| SegShape {
+                s0: tube.segs[k].s0,
+                sigma0: raw[k],
+                sigma_slope: (raw[k + 1] - raw[k]) / (st[k + 1] - st[k]),
+            })
             .collect();
         let mut stations = Vec::with_capacity(mode.points.len());
         let mut acc = 0.0;

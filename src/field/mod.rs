@@ -122,6 +122,19 @@ enum TubeRef {
     Lane(u32),
 }
 
+impl TubeRef {
+    /// Where this MAF mode starts `tau` s into the prediction ([`ModeField::station_at`]);
+    /// `f64::NEG_INFINITY` (every foot counts) for a lane or without `tau`.
+    #[inline]
+    fn start(self, field: &Field, tau: Option<f64>) -> f64 {
+        let (TubeRef::Mode { agent, mode }, Some(tau)) = (self, tau) else { return f64::NEG_INFINITY };
+        match &field.agents[agent as usize].component {
+            Component::Maf(modes) => modes.get(mode as usize).map_or(f64::NEG_INFINITY, |m| m.station_at(tau)),
+            Component::Vrf(_) => f64::NEG_INFINITY,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 struct PointIndex {
     tubes: Vec<TubeRef>,
@@ -271,18 +284,25 @@ impl Field {
         })
     }
 
-    /// Calls `f(i, tube, foot)` for every MAF mode and RPF lane covering `p`, `i` being the
-    /// tube's number in the index, in index order: from the index's buckets where they reach,
-    /// else by searching every tube (the same feet).
+    /// Calls `f(i, tube, foot, from(i, tube))` for every MAF mode and RPF lane covering `p`, `i`
+    /// being the tube's number in the index, in index order: from the index's buckets where
+    /// they reach, else by searching every tube (the same feet). `from` is the station before
+    /// which the caller counts a tube's feet for nothing; the buckets pass over a tube whose
+    /// segments there all end before it ([`index::SegmentIndex::for_each_foot`]).
     #[inline]
-    fn for_each_foot(&self, p: Vec2, mut f: impl FnMut(usize, TubeRef, &tube::Foot)) {
+    fn for_each_foot(
+        &self,
+        p: Vec2,
+        mut from: impl FnMut(usize, TubeRef) -> f64,
+        mut f: impl FnMut(usize, TubeRef, &tube::Foot, f64),
+    ) {
         let idx = self.point_index();
         if idx.segments.covers(p) {
-            idx.segments.for_each_foot(p, |t, foot| f(t, idx.tubes[t], foot));
+            idx.segments.for_each_foot(p, |t| from(t, idx.tubes[t]), |t, foot, s| f(t, idx.tubes[t], foot, s));
         } else {
             for (i, &t) in idx.tubes.iter().enumerate() {
                 if let Some(foot) = self.tube(t).nearest(p) {
-                    f(i, t, &foot);
+                    f(i, t, &foot, from(i, t));
                 }
             }
         }
@@ -383,11 +403,15 @@ impl Field {
                 weighted.1 += fg * weight(i);
             }
         }
-        self.for_each_foot(p, |i, t, foot| match t {
+        let from = |i: usize, t: TubeRef| match t {
+            TubeRef::Mode { .. } if tau.is_some() => starts.get(i, || t.start(self, tau)),
+            _ => f64::NEG_INFINITY,
+        };
+        self.for_each_foot(p, from, |_, t, foot, from| match t {
             TubeRef::Mode { agent, mode } => {
                 if let Component::Maf(modes) = &self.agents[agent as usize].component {
                     let m = &modes[mode as usize];
-                    if tau.is_none_or(|t| m.foot_station(foot) >= starts.get(i, || m.station_at(t))) {
+                    if tau.is_none() || m.foot_station(foot) >= from {
                         let (fv, fg) = m.value_grad_at(p, foot);
                         let acc = if pick(agent as usize) { &mut agents } else { &mut others };
                         acc.0 += fv;
@@ -423,12 +447,13 @@ impl Field {
                 hess += h * weight(i);
             }
         }
-        self.for_each_foot(p, |_, t, foot| match t {
+        let from = |_: usize, t: TubeRef| t.start(self, tau);
+        self.for_each_foot(p, from, |_, t, foot, from| match t {
             TubeRef::Mode { agent, mode } => {
                 let w = weight(agent as usize);
                 if let (Component::Maf(modes), true) = (&self.agents[agent as usize].component, w != 0.0) {
                     let m = &modes[mode as usize];
-                    if tau.is_none_or(|t| m.foot_station(foot) >= m.station_at(t)) {
+                    if tau.is_none() || m.foot_station(foot) >= from {
                         hess += m.hessian_at(p, foot) * w;
                     }
                 }

@@ -556,3 +556,53 @@ fn a_cycles_lazily_indexed_field_equals_the_whole_scenes_on_corpus_files() {
         assert_eq!(a.inputs, b.inputs, "{name}: the cold plans differ");
     }
 }
+
+/// At a prediction time each MAF mode counts only from where its agent has got to: the point
+/// query (whose index passes over a mode's segments that all end before that station) gives,
+/// on corpus scenes, exactly the sum over every mode of its own nearest foot kept or dropped
+/// by that station, plus the moved VRFs.
+#[test]
+fn a_time_indexed_point_query_equals_every_modes_own_nearest_foot() {
+    use planner::plan::Perception;
+    let cfg = Config::default();
+    for name in ["ARG_Carcarana-6_5_I-1-1.cr", "USA_US101-24_1_T-1"] {
+        let f = crate::common::root().join(format!("../shared/data/commonroad/corpus/{name}.xml"));
+        let sc = planner::io::scenario::load(&f).expect("corpus file");
+        let road = Perception::road(&sc.map, &sc.ego, &cfg);
+        let near = Perception::reach(&sc.ego.start, &sc.ego, &cfg);
+        let field = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, Some(near)).field;
+        let grid = Grid::centred((near.min + near.max) / 2.0, near.max.x - near.min.x, near.max.y - near.min.y, 0.61);
+        let (mut behind, mut counted) = (0, 0);
+        for tau in [0.0, 1.0, 2.1, 4.4] {
+            for j in 0..grid.ny {
+                for i in 0..grid.nx {
+                    let p = grid.center(i, j);
+                    let (mut value, mut grad) = (0.0, Vec2::zeros());
+                    for a in &field.agents {
+                        if let Component::Vrf(v) = &a.component {
+                            let (fv, fg) = v.at_time(tau).value_grad(p);
+                            (value, grad) = (value + fv, grad + fg);
+                        }
+                    }
+                    for a in &field.agents {
+                        let Component::Maf(modes) = &a.component else { continue };
+                        for m in modes {
+                            let Some(foot) = m.tube.nearest(p) else { continue };
+                            if m.foot_station(&foot) < m.station_at(tau) {
+                                behind += 1;
+                                continue;
+                            }
+                            counted += 1;
+                            let (fv, fg) = m.value_grad_at(p, &foot);
+                            (value, grad) = (value + fv, grad + fg);
+                        }
+                    }
+                    let s = field.value_grad_split_at(p, Some(tau));
+                    assert_eq!((s.agents.0, s.agents.1), (value, grad), "{name} at {p:?}, tau {tau}");
+                }
+            }
+        }
+        // Both kinds of feet are met (agents drive past points of the grid in the time).
+        assert!(behind > 1000 && counted > 1000, "{name}: {behind} feet behind, {counted} counted");
+    }
+}
