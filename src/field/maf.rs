@@ -87,14 +87,24 @@ pub fn aggregated_mass(p: &MafParams, m_v: f64, t: f64, stations: &[f64], speeds
         return virtual_mass(p, m_v, t, speeds.first().copied().unwrap_or(0.0));
     }
     let mut integral = 0.0;
+    // Each power is computed once: a point's v^(beta + 1) serves both its segments, and a run of
+    // equal speeds (a constant-speed mode) shares one v^beta.
+    let mut upper: Option<f64> = None;
+    let mut flat: Option<(f64, f64)> = None;
     for k in 0..stations.len() - 1 {
         let len = stations[k + 1] - stations[k];
         let (a, b) = (speed_in_fit_unit(p, speeds[k]), speed_in_fit_unit(p, speeds[k + 1]));
         // int of (linear v)^beta over the segment.
         let mean_pow = if (b - a).abs() < 1e-9 * (1.0 + a.abs()) {
-            a.powf(p.beta)
+            upper = None;
+            match flat {
+                Some((v, pw)) if v == a => pw,
+                _ => flat.insert((a, a.powf(p.beta))).1,
+            }
         } else {
-            (b.powf(p.beta + 1.0) - a.powf(p.beta + 1.0)) / ((p.beta + 1.0) * (b - a))
+            let pa = upper.take().unwrap_or_else(|| a.powf(p.beta + 1.0));
+            let pb = *upper.insert(b.powf(p.beta + 1.0));
+            (pb - pa) / ((p.beta + 1.0) * (b - a))
         };
         integral += len * (p.alpha * mean_pow + p.gamma);
     }
@@ -346,6 +356,27 @@ mod tests {
         // mean of v^2 = 30^2 / 3 = 300.
         let p = MafParams { alpha: 1.0, beta: 2.0, gamma: 0.0, speed_unit: SpeedUnit::Ms, ..MafParams::default() };
         assert_relative_eq!(aggregated_mass(&p, 1.0, 1.0, &[0.0, 10.0], &[0.0, 30.0]), 300.0, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn aggregated_mass_reuses_powers_exactly() {
+        // Constant runs (one within the tolerance only), ramps both ways and a stop: the same bits
+        // as each segment's own powers.
+        let p = MafParams::default();
+        let speeds = [12.0, 12.0, 12.0, 12.5, 13.0, 13.0 + 1e-11, 9.0, 4.0, 0.0, 0.0, 3.0, 3.0];
+        let stations: Vec<f64> = (0..speeds.len()).map(|k| 1.7 * k as f64).collect();
+        let mut integral = 0.0;
+        for k in 0..speeds.len() - 1 {
+            let (a, b) = (speed_in_fit_unit(&p, speeds[k]), speed_in_fit_unit(&p, speeds[k + 1]));
+            let mean_pow = if (b - a).abs() < 1e-9 * (1.0 + a.abs()) {
+                a.powf(p.beta)
+            } else {
+                (b.powf(p.beta + 1.0) - a.powf(p.beta + 1.0)) / ((p.beta + 1.0) * (b - a))
+            };
+            integral += (stations[k + 1] - stations[k]) * (p.alpha * mean_pow + p.gamma);
+        }
+        let expect = 1500.0 * 1.0 * integral / stations[speeds.len() - 1];
+        assert_eq!(aggregated_mass(&p, 1500.0, 1.0, &stations, &speeds), expect);
     }
 
     #[test]
