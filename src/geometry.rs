@@ -165,6 +165,25 @@ impl Polyline {
         (self.points[i + 1] - self.points[i]).normalize()
     }
 
+    /// [`Polyline::point_at`] and [`Polyline::tangent_at`] at `s` with one search, which starts
+    /// from segment `*from` (updated): stations sampled in increasing order walk forward instead
+    /// of searching the whole line each time. Any `*from` gives the same answer.
+    pub fn point_and_tangent_at(&self, s: f64, from: &mut usize) -> (Vec2, Vec2) {
+        let last = self.points.len() - 2;
+        let mut i = (*from).min(last);
+        if self.s[i] > s && i > 0 {
+            i = self.segment_at(s);
+        }
+        // The segment_at rule: the last station at or before s, within the segments.
+        while i < last && self.s[i + 1] <= s {
+            i += 1;
+        }
+        *from = i;
+        let (a, b) = (self.points[i], self.points[i + 1]);
+        let len = self.s[i + 1] - self.s[i];
+        (a + (b - a) * ((s - self.s[i]) / len), (b - a).normalize())
+    }
+
     /// Heading at arc length `s`.
     pub fn heading_at(&self, s: f64) -> f64 {
         let t = self.tangent_at(s);

@@ -121,6 +121,7 @@ const BLEND_SPEED: f64 = 1.0;
 /// time, but no faster than over the distance [`BLEND_SPEED`] covers in it (not at all while
 /// the agent stands).
 fn sample(h: &PathHypothesis, v0: f64, acc: f64, v_max: f64, steps: usize, dt: f64) -> Vec<ModePoint> {
+    let mut segment = 0;
     (0..=steps)
         .map(|i| {
             let t = i as f64 * dt;
@@ -128,7 +129,8 @@ fn sample(h: &PathHypothesis, v0: f64, acc: f64, v_max: f64, steps: usize, dt: f
             let s = h.s0 + ds;
             let progress = (t / h.blend).min(ds / (BLEND_SPEED * h.blend));
             let d = h.d0 * (1.0 - smoothstep(progress));
-            let pos: Vec2 = h.line.point_at(s) + left_normal(h.line.tangent_at(s)) * d;
+            let (on, tangent) = h.line.point_and_tangent_at(s, &mut segment);
+            let pos: Vec2 = on + left_normal(tangent) * d;
             ModePoint { t, pos, v }
         })
         .collect()

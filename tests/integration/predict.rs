@@ -187,3 +187,25 @@ fn file_predictor_rejects_bad_files() {
     let e = FilePredictions::parse("p.json", "{\"t0\": 0,\n \"dt\": }").unwrap_err();
     assert_eq!(e.position.map(|p| p.0), Some(2), "{e}");
 }
+
+/// The lane graph samples its paths with a search that walks on from the last segment: from any
+/// starting segment, at stations in any order (before the start, on vertices, beyond the end),
+/// it gives exactly `point_at` and `tangent_at`.
+#[test]
+fn a_walking_path_search_answers_as_the_full_one() {
+    use planner::geometry::Polyline;
+    let line = Polyline::new([v2(0.0, 0.0), v2(3.0, 0.5), v2(4.0, 4.0), v2(9.0, 4.5), v2(9.5, 9.0)]).unwrap();
+    let mut stations: Vec<f64> = (-10..=100).map(|k| 0.17 * k as f64).collect();
+    stations.extend(line.stations());
+    stations.extend([0.0, line.length(), 3.0, 1.0, 15.0, -2.0, 6.0]);
+    let mut rng = crate::common::Rng::new(7);
+    for hint in [0usize, 1, 2, 3, 7] {
+        let mut from = hint;
+        for &s in &stations {
+            if rng.chance(1, 5) {
+                from = rng.below(6);
+            }
+            assert_eq!(line.point_and_tangent_at(s, &mut from), (line.point_at(s), line.tangent_at(s)), "s {s}");
+        }
+    }
+}
