@@ -504,10 +504,7 @@ fn a_cycles_lazily_indexed_field_equals_the_whole_scenes_on_corpus_files() {
     use planner::plan::Perception;
     let cfg = Config::default();
     for name in ["ARG_Carcarana-6_5_I-1-1.cr", "USA_US101-24_1_T-1"] {
-        let f = crate::common::root().join(format!("../shared/data/commonroad/corpus/{name}.xml"));
-        let sc = planner::io::scenario::load(&f).expect("corpus file");
-        let road = Perception::road(&sc.map, &sc.ego, &cfg);
-        let near = Perception::reach(&sc.ego.start, &sc.ego, &cfg);
+        let (sc, road, near) = corpus_start(name, &cfg);
         let cut = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, Some(near));
         let whole = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, None);
         let (w, h) = (near.max.x - near.min.x + 20.0, near.max.y - near.min.y + 20.0);
@@ -557,6 +554,16 @@ fn a_cycles_lazily_indexed_field_equals_the_whole_scenes_on_corpus_files() {
     }
 }
 
+/// A corpus file's scenario, its road field and the ego's reach at the start.
+fn corpus_start(name: &str, cfg: &Config) -> (planner::scene::Scenario, planner::field::Road, planner::geometry::Aabb) {
+    use planner::plan::Perception;
+    let f = crate::common::root().join(format!("../shared/data/commonroad/corpus/{name}.xml"));
+    let sc = planner::io::scenario::load(&f).expect("corpus file");
+    let road = Perception::road(&sc.map, &sc.ego, cfg);
+    let near = Perception::reach(&sc.ego.start, &sc.ego, cfg);
+    (sc, road, near)
+}
+
 /// At a prediction time each MAF mode counts only from where its agent has got to: the point
 /// query (whose index passes over a mode's segments that all end before that station) gives,
 /// on corpus scenes, exactly the sum over every mode of its own nearest foot kept or dropped
@@ -566,10 +573,7 @@ fn a_time_indexed_point_query_equals_every_modes_own_nearest_foot() {
     use planner::plan::Perception;
     let cfg = Config::default();
     for name in ["ARG_Carcarana-6_5_I-1-1.cr", "USA_US101-24_1_T-1"] {
-        let f = crate::common::root().join(format!("../shared/data/commonroad/corpus/{name}.xml"));
-        let sc = planner::io::scenario::load(&f).expect("corpus file");
-        let road = Perception::road(&sc.map, &sc.ego, &cfg);
-        let near = Perception::reach(&sc.ego.start, &sc.ego, &cfg);
+        let (sc, road, near) = corpus_start(name, &cfg);
         let field = Perception::observe_for(&sc.map, &road, &sc.agents, 0.0, &cfg, None, Some(near)).field;
         let grid = Grid::centred((near.min + near.max) / 2.0, near.max.x - near.min.x, near.max.y - near.min.y, 0.61);
         let (mut behind, mut counted) = (0, 0);
