@@ -153,10 +153,13 @@ impl Polyline {
 
     /// Point at arc length `s`; beyond the ends the end segments are extended.
     pub fn point_at(&self, s: f64) -> Vec2 {
-        let i = self.segment_at(s);
+        self.point_on(self.segment_at(s), s)
+    }
+
+    /// The point at arc length `s` on (the line through) segment `i`.
+    fn point_on(&self, i: usize, s: f64) -> Vec2 {
         let (a, b) = (self.points[i], self.points[i + 1]);
-        let len = self.s[i + 1] - self.s[i];
-        a + (b - a) * ((s - self.s[i]) / len)
+        a + (b - a) * ((s - self.s[i]) / (self.s[i + 1] - self.s[i]))
     }
 
     /// Unit tangent at arc length `s`.
@@ -165,9 +168,8 @@ impl Polyline {
         (self.points[i + 1] - self.points[i]).normalize()
     }
 
-    /// [`Polyline::point_at`] and [`Polyline::tangent_at`] at `s` with one search, which starts
-    /// from segment `*from` (updated): stations sampled in increasing order walk forward instead
-    /// of searching the whole line each time. Any `*from` gives the same answer.
+    /// [`Polyline::point_at`] and [`Polyline::tangent_at`] at `s`, searching on from segment
+    /// `*from` (updated; increasing stations walk forward); any `*from` gives the same answer.
     pub fn point_and_tangent_at(&self, s: f64, from: &mut usize) -> (Vec2, Vec2) {
         let last = self.points.len() - 2;
         let mut i = (*from).min(last);
@@ -179,9 +181,7 @@ impl Polyline {
             i += 1;
         }
         *from = i;
-        let (a, b) = (self.points[i], self.points[i + 1]);
-        let len = self.s[i + 1] - self.s[i];
-        (a + (b - a) * ((s - self.s[i]) / len), (b - a).normalize())
+        (self.point_on(i, s), (self.points[i + 1] - self.points[i]).normalize())
     }
 
     /// Heading at arc length `s`.
