@@ -14,8 +14,8 @@ use serde::Serialize;
 use super::footprint::Curvature;
 use super::guess::SpeedTarget;
 use super::layout::Layout;
-use super::model::Input;
 use super::model::{vehicle_state, StateJac, INPUT_JAC_PATTERN, STATE_JAC_PATTERN};
+use super::model::{Input, V};
 use super::problem::Problem;
 use super::qp::{DecreaseStop, Qp, QpBackend, Stop};
 use super::terms::{rows, slacks, CostBreakdown, Term};
@@ -172,6 +172,13 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
     let floor = problem.planned_min_accel();
     let warm_traj = warm.map(|u| problem.evaluate(u.iter().map(|u| Input::new(u[0].max(floor), u[1])).collect()));
     match warm_traj {
+        Some(t) if problem.is_clean(&t) && t.xs[0][V] < STANDING_SPEED => {
+            // A standing ego's clean warm start can put its start off step after step (each
+            // shifted plan accelerates later, and one SCP step does not undo that): a cheaper
+            // clean guess replaces it.
+            let guesses = problem.initial_guesses(t.cost.total, false).into_iter().filter(|g| problem.is_clean(g));
+            guesses.fold(t, |a, b| if b.cost.total < a.cost.total { b } else { a })
+        }
         Some(t) if problem.is_clean(&t) => t,
         other => {
             let bound = other.as_ref().map_or(f64::INFINITY, |t| t.cost.total);
@@ -183,6 +190,9 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
         }
     }
 }
+
+/// An ego slower than this [m/s] at the planning instant stands (see [`start`]).
+const STANDING_SPEED: f64 = 0.1;
 
 /// Plans from `problem`, warm-started from `warm` inputs (else from the initial guesses: from
 /// each of the [`crate::config::PlanParams::cold_starts`] cheapest, keeping the cheapest plan).

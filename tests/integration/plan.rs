@@ -616,3 +616,29 @@ fn several_cold_starts_keep_the_cheapest_plan_and_find_a_cheaper_one_on_real_tra
     }
     assert!(gained >= 1, "no plan got cheaper by 0.5 % with a second start");
 }
+
+/// A standing ego whose clean warm start puts its start off (it stands for the first 2 s and
+/// accelerates only then, as a shifted plan of a stopped ego does cycle after cycle) starts the
+/// SCP from a cheaper clean guess that moves now; a moving ego keeps the same kind of warm start
+/// as it is.
+#[test]
+fn a_standing_ego_does_not_keep_putting_its_start_off() {
+    for (v0, replaced) in [(0.0, true), (5.0, false)] {
+        let mut sc = crate::common::scenario("multi_lane");
+        sc.ego.start.v = v0;
+        let s = Planning::of(sc, Config::default());
+        let snap = s.snapshot();
+        let p = s.planner.problem(&snap);
+        let late: Vec<Input> = (0..p.n()).map(|k| Input::new(if k < 20 { 0.0 } else { 1.5 }, 0.0)).collect();
+        let warm = p.evaluate(late.clone());
+        assert!(p.is_clean(&warm), "v0 {v0}: the warm start is clean");
+        let start = planner::plan::scp::start(&p, Some(&late));
+        assert!(p.is_clean(&start), "v0 {v0}");
+        if replaced {
+            assert!(start.cost.total < warm.cost.total, "v0 {v0}: {} >= {}", start.cost.total, warm.cost.total);
+            assert!(start.us[0][0] > 0.5, "v0 {v0}: the start moves now: {:?}", start.us[0]);
+        } else {
+            assert_eq!(start.us, late, "v0 {v0}: a moving ego keeps its clean warm start");
+        }
+    }
+}
