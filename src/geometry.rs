@@ -153,13 +153,10 @@ impl Polyline {
 
     /// Point at arc length `s`; beyond the ends the end segments are extended.
     pub fn point_at(&self, s: f64) -> Vec2 {
-        self.point_on(self.segment_at(s), s)
-    }
-
-    /// The point at arc length `s` on (the line through) segment `i`.
-    fn point_on(&self, i: usize, s: f64) -> Vec2 {
+        let i = self.segment_at(s);
         let (a, b) = (self.points[i], self.points[i + 1]);
-        a + (b - a) * ((s - self.s[i]) / (self.s[i + 1] - self.s[i]))
+        let len = self.s[i + 1] - self.s[i];
+        a + (b - a) * ((s - self.s[i]) / len)
     }
 
     /// Unit tangent at arc length `s`.
@@ -169,7 +166,8 @@ impl Polyline {
     }
 
     /// [`Polyline::point_at`] and [`Polyline::tangent_at`] at `s`, searching on from segment
-    /// `*from` (updated; increasing stations walk forward); any `*from` gives the same answer.
+    /// `*from` (updated; increasing stations walk forward; any `*from` gives the same answer).
+    /// Written out, not through a helper shared with `point_at`: that cost 0.5 % of a cycle.
     pub fn point_and_tangent_at(&self, s: f64, from: &mut usize) -> (Vec2, Vec2) {
         let last = self.points.len() - 2;
         let mut i = (*from).min(last);
@@ -181,7 +179,9 @@ impl Polyline {
             i += 1;
         }
         *from = i;
-        (self.point_on(i, s), (self.points[i + 1] - self.points[i]).normalize())
+        let (a, b) = (self.points[i], self.points[i + 1]);
+        let len = self.s[i + 1] - self.s[i];
+        (a + (b - a) * ((s - self.s[i]) / len), (b - a).normalize())
     }
 
     /// Heading at arc length `s`.
