@@ -1,6 +1,8 @@
 //! One planning problem, and per state everything the cost terms and their models read: footprint
 //! risk, route projection, corridor, references, steering bound, keep-out pairs.
 
+use std::cell::OnceCell;
+
 use nalgebra::Vector3;
 
 use super::footprint::{Footprint, FootprintRisk};
@@ -54,6 +56,9 @@ pub struct Problem<'a> {
     /// the ego: a run ends at its goal, so a map that ends just past the goal (a recording's
     /// edge) does not make the ego stop short of it.
     pub road_closed: bool,
+    /// The field's part of the data at step 0 (see [`Problem::add_field`]): every trajectory
+    /// starts at `x0`, so the first of them queries the field there for all.
+    pub field_at_start: OnceCell<(FootprintRisk, Vec<(f64, Vec2)>)>,
 }
 
 /// A linearised keep-out pair: ego circle against an agent circle.
@@ -203,9 +208,18 @@ impl Problem<'_> {
 
     /// Fills the field's part of `d` (the footprint risk and its samples) at state `x`, step `k`.
     pub fn add_field(&self, k: usize, x: &State, d: &mut StepData) {
+        if k == 0 && *x == self.x0 {
+            (d.risk, d.samples) = self.field_at_start.get_or_init(|| self.field_part(0, x)).clone();
+        } else {
+            (d.risk, d.samples) = self.field_part(k, x);
+        }
+    }
+
+    /// The footprint risk and the field's samples at state `x`, step `k`.
+    fn field_part(&self, k: usize, x: &State) -> (FootprintRisk, Vec<(f64, Vec2)>) {
         let p = self.params;
         let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
-        (d.risk, d.samples) = self.footprint.risk_samples(
+        self.footprint.risk_samples(
             self.field,
             x[0],
             x[1],
@@ -215,7 +229,7 @@ impl Problem<'_> {
             Some(&self.cost_weights),
             p.footprint_aggregation,
             p.smooth_max_sharpness,
-        );
+        )
     }
 
     /// The data of state `x` at step `k` but the field's: its risk is zero and it has no

@@ -642,3 +642,25 @@ fn a_standing_ego_does_not_keep_putting_its_start_off() {
         }
     }
 }
+
+/// The field's part of step 0 is queried once per problem (every trajectory starts at `x0`) and
+/// is the same as a fresh query; a state at step 0 other than `x0` is queried as it is.
+#[test]
+fn the_start_state_is_queried_once_and_answers_as_a_fresh_query() {
+    let s = Planning::new("intersection_left_turn", Config::default());
+    let snap = s.snapshot();
+    let fresh = s.planner.problem(&snap);
+    assert!(fresh.field_at_start.get().is_none());
+    let truth = fresh.step_data(0, &fresh.x0);
+    let p = s.planner.problem(&snap);
+    let go = p.evaluate(p.follow_route(SpeedTarget::Desired));
+    assert!(p.field_at_start.get().is_some(), "the first trajectory fills it");
+    assert!(go.steps[0].risk.total.value > 0.0, "the start sees the field");
+    assert_eq!(go.steps[0], truth);
+    assert_eq!(p.step_data(0, &p.x0), truth);
+    let mut other = p.x0;
+    other[0] += 3.0;
+    let beside = s.planner.problem(&snap).step_data(0, &other);
+    assert_ne!(beside.risk, truth.risk);
+    assert_eq!(p.step_data(0, &other), beside);
+}
