@@ -6,13 +6,15 @@
 //! predicted mode of each agent (grown by `safety_margin`), with parry2d. Followers are left out:
 //! predicted at their own speed they drive through an ego that brakes, and braking is what the
 //! alternatives do. A plan that touches an agent is replaced by the checked alternative that
-//! touches latest, the gentlest first among equals (one that touches nothing within the
-//! horizon ends the search): the previous plan shifted, braking gently along the plan's own path,
-//! braking along the route, braking hard along the plan's path, swerving while braking (onto the
-//! route shifted half a lane and a lane to either side, only where the footprint stays as far
-//! inside the drivable corridor as braking hard keeps it: an obstacle too near to stop for),
-//! speeding up along the plan's path (to clear crossing traffic rather than stop in its path). If
-//! none touches later than the plan, the plan stays, and says so.
+//! touches latest (the grown boxes first; among equals, the boxes themselves, since an ego
+//! already inside the margin touches a grown box at the first step whatever it does), the
+//! gentlest first among equals (one that touches nothing within the horizon ends the search):
+//! the previous plan shifted, braking gently along the plan's own path, braking along the route,
+//! braking hard along the plan's path, swerving while braking (onto the route shifted half a
+//! lane and a lane to either side, only where the footprint stays as far inside the drivable
+//! corridor as braking hard keeps it: an obstacle too near to stop for), speeding up along the
+//! plan's path (to clear crossing traffic rather than stop in its path). If none touches later
+//! than the plan, the plan stays, and says so.
 
 use super::guess::{SpeedTarget, LATERAL_OFFSETS};
 use super::layout::SlackKind;
@@ -39,9 +41,14 @@ impl Problem<'_> {
     /// The first step after the start, within `safety_horizon`, at which the footprint of
     /// `xs[k]` overlaps the grown box of a predicted agent that is not a follower.
     pub fn first_contact(&self, xs: &[State]) -> Option<Contact> {
-        let (p, fp) = (self.params, self.footprint);
+        self.first_contact_within(xs, self.params.safety_margin)
+    }
+
+    /// As `first_contact`, with the agents' boxes grown by `margin` on every side.
+    fn first_contact_within(&self, xs: &[State], margin: f64) -> Option<Contact> {
+        let fp = self.footprint;
         let last = self.safety_last_step();
-        let grow = 2.0 * p.safety_margin;
+        let grow = 2.0 * margin;
         let ego_reach = 0.5 * fp.length.hypot(fp.width);
         for (k, x) in xs.iter().enumerate().take(last + 1).skip(1) {
             let Some(boxes) = self.obstacles.boxes.get(k) else { break };
@@ -125,25 +132,32 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
         candidates.push((name, problem.swerve(d), true));
     }
     candidates.push(("speeding up along the plan's path".into(), problem.along_path(&inputs, v.max_accel), false));
-    let rank = |c: Option<Contact>| c.map_or(usize::MAX, |c| c.step);
-    let mut best: Option<(usize, String, Vec<Input>)> = None;
+    // Latest touch of the grown boxes first; among equals (an ego already inside the margin
+    // touches at the first step whatever it does), the latest touch of the boxes themselves.
+    let rank = |xs: &[State], grown: Option<Contact>| {
+        let step = |c: Option<Contact>| c.map_or(usize::MAX, |c| c.step);
+        let bare = || step(problem.first_contact_within(xs, 0.0));
+        (step(grown), if grown.is_some() { bare() } else { usize::MAX })
+    };
+    let planned = rank(&xs, Some(hit));
+    let mut best: Option<((usize, usize), String, Vec<Input>)> = None;
     for (name, us, in_corridor) in candidates {
         if in_corridor && problem.corridor_excess(&us) > allowed() {
             continue;
         }
         let xs = problem.model.rollout(&problem.x0, &us, p.dt);
-        let r = rank(problem.first_contact(&xs));
+        let r = rank(&xs, problem.first_contact(&xs));
         if best.as_ref().is_none_or(|b| r > b.0) {
             best = Some((r, name, us));
         }
-        if r == usize::MAX {
+        if r.0 == usize::MAX {
             break;
         }
     }
     let when = hit.step as f64 * p.dt;
     let id = problem.field.agents.iter().find(|a| a.agent == hit.agent).map_or(hit.agent.to_string(), |a| a.id.clone());
     match best {
-        Some((r, name, us)) if r > hit.step => {
+        Some((r, name, us)) if r > planned => {
             let t = problem.evaluate(us);
             let mut notes = std::mem::take(&mut plan.notes);
             notes.push(format!("safety filter: the plan touched agent {id} at {when:.1} s; replaced by {name}"));

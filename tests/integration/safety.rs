@@ -133,3 +133,31 @@ fn a_warm_start_braking_beyond_the_cap_starts_the_optimiser_at_the_cap() {
     let start = planner::plan::scp::start(&problem, Some(&warm));
     assert!(start.us.iter().all(|u| u[0] >= floor - 1e-12), "{:?}", start.us.iter().map(|u| u[0]).collect::<Vec<_>>());
 }
+
+#[test]
+fn an_ego_already_inside_the_margin_does_not_drive_on_into_the_car_ahead() {
+    // The ego stands 0.05 m behind a standing truck, inside the 0.1 m margin: every trajectory
+    // touches the grown box at the first step, so the first touch alone cannot tell driving on
+    // into the truck from standing. Among equals, the later touch of the truck's own box decides.
+    let mut sc = scenario("multi_lane");
+    sc.ego.start.v = 0.0;
+    let probe = Planning::of(sc.clone(), Config::default());
+    let (fp, x0) = (probe.planner.problem(&probe.snapshot()).footprint.clone(), sc.ego.start);
+    let (rear, yaw) = (x0.pose.rear_axle, x0.pose.yaw);
+    assert!(yaw.abs() < 1e-9, "the multi-lane ego drives along +x");
+    let front = fp.center(rear.x, rear.y, yaw).x + 0.5 * fp.length;
+    let truck = sc.agents.iter_mut().find(|a| a.id == "truck").unwrap();
+    let x = front + 0.05 + 0.5 * truck.length;
+    let s = AgentState { t: 0.0, pos: v2(x, rear.y), yaw: 0.0, v: 0.0, vel: v2(0.0, 0.0), acc: 0.0 };
+    truck.track = Track { states: vec![s] };
+    let s = Planning::of(sc, Config::default());
+    let snap = s.snapshot();
+    let problem = s.planner.problem(&snap);
+    let go = s.planner.score(&snap, &vec![Input::new(2.5, 0.0); problem.n()]).plan;
+    assert_eq!(problem.first_contact(&states(&go)).map(|c| c.step), Some(1), "inside the margin");
+    let out = checked(&problem, go, None);
+    assert_eq!(out.status, PlanStatus::SafetyFilter, "{:?}", out.notes);
+    assert!(out.inputs.iter().all(|u| u[0] <= 0.0), "the ego stays: {:?}", out.notes);
+    let moved = out.states.iter().map(|st| (st.pose.rear_axle - rear).norm()).fold(0.0, f64::max);
+    assert!(moved < 1e-9, "{moved}");
+}
