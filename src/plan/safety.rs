@@ -136,8 +136,7 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
     // touches at the first step whatever it does), the latest touch of the boxes themselves.
     let rank = |xs: &[State], grown: Option<Contact>| {
         let step = |c: Option<Contact>| c.map_or(usize::MAX, |c| c.step);
-        let bare = || step(problem.first_contact_within(xs, 0.0));
-        (step(grown), if grown.is_some() { bare() } else { usize::MAX })
+        (step(grown), grown.map_or(usize::MAX, |_| step(problem.first_contact_within(xs, 0.0))))
     };
     let planned = rank(&xs, Some(hit));
     let mut best: Option<((usize, usize), String, Vec<Input>)> = None;

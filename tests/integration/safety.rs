@@ -141,8 +141,8 @@ fn an_ego_already_inside_the_margin_does_not_drive_on_into_the_car_ahead() {
     // into the truck from standing. Among equals, the later touch of the truck's own box decides.
     let mut sc = scenario("multi_lane");
     sc.ego.start.v = 0.0;
-    let probe = Planning::of(sc.clone(), Config::default());
-    let (fp, x0) = (probe.planner.problem(&probe.snapshot()).footprint.clone(), sc.ego.start);
+    let probe = planner::plan::Planner::new(&sc.ego, &sc.map, &Config::default());
+    let (fp, x0) = (probe.footprint(), sc.ego.start);
     let (rear, yaw) = (x0.pose.rear_axle, x0.pose.yaw);
     assert!(yaw.abs() < 1e-9, "the multi-lane ego drives along +x");
     let front = fp.center(rear.x, rear.y, yaw).x + 0.5 * fp.length;
