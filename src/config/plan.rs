@@ -80,6 +80,14 @@ pub struct PlanParams {
     /// from a follower); `follower_risk_weight` says how much of the followers' risk the cost keeps. Default 60 (our choice: about a walking pedestrian's VRF 2 m ahead of it,
     /// or a car's MAF a third of the way along a 9 m/s path).
     pub risk_budget: f64,
+    /// Deceleration of the comfortable braking that sets the attainable risk budget [m/s^2]:
+    /// where braking along the route at this rate from the planning instant still leaves more
+    /// risk than `risk_budget` at a step, that risk is the step's budget, so that an excess no
+    /// comfortable braking avoids is not bought with braking at the cap (the budget is the
+    /// smaller of that and following the route at the desired speed). 0 keeps the budget
+    /// fixed. Default 0 (off). At 3 (`vehicle.comfort_decel`) the corpus gains a file and a
+    /// goal, but NGSIM's USA_Peach-4_8 misses its goal (docs/corpus-history.md).
+    pub risk_budget_decel: f64,
     /// Weight in the cost of the footprint risk of the followers: agents behind the ego's rear,
     /// in its lane (beside it by less than its width) at the planning instant [-]. Default 0. A
     /// follower predicted at its own speed drives through an ego that brakes, so its field
@@ -149,6 +157,12 @@ pub struct PlanParams {
     /// cheapest ([`crate::plan::Problem::initial_guesses`]) and keeps the cheapest result, since
     /// the risk field is not convex and a local method keeps the basin it starts in. Default 1.
     pub cold_starts: usize,
+    /// Further initial guesses a single cold start descends from when it stalls [-] (the
+    /// cheapest plan is kept). Default 1. A stall is a step of the cost the local method did not
+    /// get past, where another basin is worth one more descent; converged cold plans cost
+    /// nothing more. On USA_Lanker-1_3's reference problem the cold plan stalled after three
+    /// iterations 1.5 % above IPOPT's cost; the next guess's plan lies 1.3 % below it.
+    pub stall_restarts: usize,
     /// First-order optimality: the SCP has converged when, within a trust region at least as
     /// large as the initial one, its convex model predicts a cost decrease below this times the
     /// cost (at least 1) [-]. Default 1e-3 (measured: costs within 0.1 % of those at 1e-4).
@@ -223,6 +237,7 @@ impl Default for PlanParams {
             road_slack_quadratic: 1e5,
             time_indexed_field: true,
             risk_budget: 60.0,
+            risk_budget_decel: 0.0,
             follower_risk_weight: 0.0,
             collision_margin: 0.3,
             collision_min_probability: 0.3,
@@ -247,6 +262,7 @@ impl Default for PlanParams {
             max_iterations: 12,
             max_iterations_warm: 1,
             cold_starts: 1,
+            stall_restarts: 1,
             tolerance: 1e-3,
             tolerance_warm: 1e-6,
             time_budget_ms: 0.0,
@@ -312,6 +328,7 @@ impl PlanParams {
             c.within(name, v, 1e-12, 1e9, "a positive penalty")?;
         }
         c.within("risk_budget", self.risk_budget, 1e-9, 1e9, "a positive risk budget")?;
+        c.within("risk_budget_decel", self.risk_budget_decel, 0.0, 20.0, "a deceleration [m/s^2] (0: off)")?;
         c.within("follower_risk_weight", self.follower_risk_weight, 0.0, 1.0, "a weight in [0, 1]")?;
         c.within("collision_margin", self.collision_margin, 0.0, 10.0, "a clearance [m]")?;
         c.within("collision_min_probability", self.collision_min_probability, 0.0, 1.0, "a probability")?;
@@ -330,6 +347,7 @@ impl PlanParams {
         c.count("max_iterations", self.max_iterations, 1, 1000)?;
         c.count("max_iterations_warm", self.max_iterations_warm, 1, 1000)?;
         c.count("cold_starts", self.cold_starts, 1, 16)?;
+        c.count("stall_restarts", self.stall_restarts, 0, 16)?;
         c.within("tolerance", self.tolerance, 0.0, 1.0, "a relative tolerance")?;
         c.within("tolerance_warm", self.tolerance_warm, 0.0, 1.0, "a relative tolerance")?;
         c.within("time_budget_ms", self.time_budget_ms, 0.0, 1e6, "a budget [ms]")?;

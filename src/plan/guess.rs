@@ -17,6 +17,8 @@ pub enum SpeedTarget {
     Fraction(f64),
     /// Brake to a stop at the fallback deceleration.
     Brake,
+    /// Brake to a stop at this deceleration [m/s^2] (no harder than the optimiser may).
+    BrakeAt(f64),
     /// Brake to a stop at the vehicle's limit `vehicle.min_accel` (an emergency: beyond the
     /// planned cap, which binds the optimiser only).
     BrakeHard,
@@ -69,6 +71,7 @@ impl Problem<'_> {
                 SpeedTarget::Desired => (v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Brake => brake(0.0),
+                SpeedTarget::BrakeAt(decel) => ((0.0 - x[V]) / p.dt).clamp(-decel.min(-min_accel), 0.0),
                 SpeedTarget::BrakeHard => (-x[V] / p.dt).max(v.min_accel),
                 SpeedTarget::StopWithin(dist) => {
                     // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
@@ -89,7 +92,39 @@ impl Problem<'_> {
 
     /// The first state of `t` that breaks the risk budget or touches an agent.
     pub fn first_conflict(&self, t: &Trajectory) -> Option<usize> {
-        t.steps.iter().position(|d| d.risk.agents.value > self.params.risk_budget || d.intrusion > 0.0)
+        t.steps.iter().position(|d| d.risk.agents.value > d.budget || d.intrusion > 0.0)
+    }
+
+    /// The risk budget of step `k`: the configured `risk_budget`, or, where that is higher, the
+    /// smaller agents' footprint risk at step `k` of two plain ways on along the route from the
+    /// planning instant: braking comfortably (at `risk_budget_decel`) and following at the
+    /// desired speed. A budget that neither keeps is not bought with braking at the cap: its
+    /// penalty prices only the risk beyond what the better of them leaves (DEU_A9-1_1 braked at
+    /// the optimiser's cap for 1.4 s with a faster car beside it, at 2.4 times the budget before
+    /// any input could act). 0 there (the default) keeps the budget
+    /// fixed (see [`crate::config::PlanParams::risk_budget_decel`]).
+    pub fn risk_budget_at(&self, k: usize) -> f64 {
+        let budgets = self.attainable_budget.get_or_init(|| {
+            let b = self.params.risk_budget;
+            let decel = self.params.risk_budget_decel;
+            let mut out = vec![b; self.n() + 1];
+            if decel <= 0.0 {
+                return out;
+            }
+            let ways = [SpeedTarget::BrakeAt(decel), SpeedTarget::Desired];
+            let mut least = vec![f64::INFINITY; self.n() + 1];
+            for way in ways {
+                let xs = self.model.rollout(&self.x0, &self.follow_route(way), self.params.dt);
+                for (k, x) in xs.iter().enumerate() {
+                    least[k] = least[k].min(self.field_part(k, x).0.agents.value);
+                }
+            }
+            for (o, l) in out.iter_mut().zip(least) {
+                *o = o.max(l);
+            }
+            out
+        });
+        budgets.get(k).copied().unwrap_or(self.params.risk_budget)
     }
 
     /// The route follower at the desired speed and at slower speeds ([`SLOWER`]), and, if following

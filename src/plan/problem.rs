@@ -59,6 +59,9 @@ pub struct Problem<'a> {
     /// The field's part of the data at step 0 (see [`Problem::add_field`]): every trajectory
     /// starts at `x0`, so the first of them queries the field there for all.
     pub field_at_start: OnceCell<(FootprintRisk, Vec<(f64, Vec2)>)>,
+    /// The attainable risk budget per step (see [`Problem::risk_budget_at`]), computed the first
+    /// time a state breaks the configured budget.
+    pub attainable_budget: OnceCell<Vec<f64>>,
 }
 
 /// A linearised keep-out pair: ego circle against an agent circle.
@@ -98,6 +101,9 @@ pub struct StepData {
     /// The most critical keep-out pairs (at most [`COLLISION_ROWS`]) and the worst intrusion.
     pub keep_out: Vec<KeepOut>,
     pub intrusion: f64,
+    /// The risk budget the state's agents' risk is held to: the configured `risk_budget`, or,
+    /// where the state breaks it, the attainable budget of its step ([`Problem::risk_budget_at`]).
+    pub budget: f64,
 }
 
 impl Problem<'_> {
@@ -213,10 +219,13 @@ impl Problem<'_> {
         } else {
             (d.risk, d.samples) = self.field_part(k, x);
         }
+        if d.risk.agents.value > self.params.risk_budget {
+            d.budget = self.risk_budget_at(k);
+        }
     }
 
     /// The footprint risk and the field's samples at state `x`, step `k`.
-    fn field_part(&self, k: usize, x: &State) -> (FootprintRisk, Vec<(f64, Vec2)>) {
+    pub(super) fn field_part(&self, k: usize, x: &State) -> (FootprintRisk, Vec<(f64, Vec2)>) {
         let p = self.params;
         let tau = p.time_indexed_field.then_some(k as f64 * p.dt);
         self.footprint.risk_samples(
@@ -257,6 +266,7 @@ impl Problem<'_> {
             steer_bound: self.steer_bound(x[V]),
             keep_out,
             intrusion,
+            budget: self.params.risk_budget,
         }
     }
 

@@ -195,21 +195,33 @@ pub fn start(problem: &Problem<'_>, warm: Option<&[Input]>) -> Trajectory {
 const STANDING_SPEED: f64 = 0.1;
 
 /// Plans from `problem`, warm-started from `warm` inputs (else from the initial guesses: from
-/// each of the [`crate::config::PlanParams::cold_starts`] cheapest, keeping the cheapest plan).
+/// each of the [`crate::config::PlanParams::cold_starts`] cheapest, keeping the cheapest plan;
+/// a single cold start that stalls also descends from the next
+/// [`crate::config::PlanParams::stall_restarts`]).
 pub fn optimise(problem: &Problem<'_>, warm: Option<&[Input]>, backend: &mut dyn QpBackend) -> Plan {
     let started = Instant::now();
     let warm = warm.filter(|u| u.len() == problem.n());
     let starts = problem.params.cold_starts;
-    if warm.is_some() || starts <= 1 {
-        return descend(problem, start(problem, warm), warm.is_some(), backend, started);
-    }
+    let restarts = problem.params.stall_restarts;
+    let single = if warm.is_some() || starts <= 1 {
+        let plan = descend(problem, start(problem, warm), warm.is_some(), backend, started);
+        if warm.is_some() || restarts == 0 || plan.status != PlanStatus::Stalled {
+            return plan;
+        }
+        Some(plan)
+    } else {
+        None
+    };
     let mut guesses = problem.initial_guesses(f64::INFINITY, true);
     // Cheapest first; ties keep the guesses' order.
     guesses.sort_by(|a, b| a.cost.total.total_cmp(&b.cost.total));
     let mut best: Option<Plan> = None;
     let (mut iterations, mut solves, mut failures, mut ipm, mut qp_ms) = (0, 0, 0, 0, 0.0);
-    for guess in guesses.into_iter().take(starts) {
-        let plan = descend(problem, guess, false, backend, started);
+    // A single cold start that stalled (at a step of the cost or in a collapsed trust region)
+    // came from the cheapest guess: the next `stall_restarts` guesses are descended from too.
+    let (skip, count) = if single.is_some() { (1, restarts) } else { (0, starts) };
+    let more = guesses.into_iter().skip(skip).take(count).map(|g| descend(problem, g, false, backend, started));
+    for plan in single.into_iter().chain(more) {
         (iterations, solves, failures) =
             (iterations + plan.iterations, solves + plan.qp_solves, failures + plan.qp_failures);
         (ipm, qp_ms) = (ipm + plan.ipm_iterations, qp_ms + plan.qp_ms);

@@ -339,7 +339,7 @@ pub fn rows(p: &Problem, kind: SlackKind, x: &State, d: &StepData) -> [Row; 2] {
         SlackKind::RiskBudget => {
             let ra = &d.risk.agents;
             (g[X], g[Y], g[YAW]) = (ra.grad[0], ra.grad[1], ra.grad[2]);
-            [Row { value: ra.value - p.params.risk_budget, grad: g }, UNUSED]
+            [Row { value: ra.value - d.budget, grad: g }, UNUSED]
         }
         SlackKind::KeepOut => {
             // clearance - n'(c(x) - c_agent) <= 0, c the ego circle's centre.

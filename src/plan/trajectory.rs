@@ -89,6 +89,6 @@ impl Problem<'_> {
     /// passes the agent, not one that needs the alternatives.
     pub fn is_clean(&self, t: &Trajectory) -> bool {
         let tolerance = 0.5 * self.params.collision_margin;
-        t.steps.iter().all(|d| d.intrusion <= tolerance && d.risk.agents.value <= self.params.risk_budget)
+        t.steps.iter().all(|d| d.intrusion <= tolerance && d.risk.agents.value <= d.budget)
     }
 }

@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 use planner::config::Config;
+use planner::geometry::v2;
 use planner::plan::footprint::Curvature;
 use planner::plan::layout::{Layout, SlackKind};
 use planner::plan::model::{to_state, Input, State};
@@ -13,6 +14,7 @@ use planner::plan::scp::build_qp;
 use planner::plan::terms::{slacks, Term};
 use planner::plan::trust::TrustRegion;
 use planner::plan::{Plan, PlanStatus, SpeedTarget};
+use planner::scene::{AgentState, Track};
 
 use crate::common::{Planning, Rng};
 
@@ -602,6 +604,7 @@ fn several_cold_starts_keep_the_cheapest_plan_and_find_a_cheaper_one_on_real_tra
         let plan = |starts: usize| {
             let mut cfg = Config::default();
             cfg.plan.cold_starts = starts;
+            cfg.plan.stall_restarts = 0;
             Planning::of(load(), cfg).plan()
         };
         let (one, two) = (plan(1), plan(2));
@@ -615,6 +618,32 @@ fn several_cold_starts_keep_the_cheapest_plan_and_find_a_cheaper_one_on_real_tra
         gained += (two.cost.total < 0.995 * one.cost.total) as usize;
     }
     assert!(gained >= 1, "no plan got cheaper by 0.5 % with a second start");
+}
+
+#[test]
+fn a_cold_start_that_stalls_descends_from_the_next_guess_too() {
+    // USA_Lanker-1_3's reference problem (the IPOPT test's config): the cheapest guess's SCP
+    // stalls at a step of the cost; the next guess's descent reaches a cheaper plan, which is
+    // kept. A converged cold plan is not descended again.
+    let f = crate::common::root().join("../shared/data/commonroad/USA_Lanker-1_3_T-1.xml");
+    let matched = Config::parse("matched.toml", crate::reference::MATCHED).unwrap();
+    let plan = |restarts: usize| {
+        let mut cfg = matched.clone();
+        cfg.plan.stall_restarts = restarts;
+        Planning::of(planner::io::scenario::load(&f).unwrap(), cfg).plan()
+    };
+    let (once, again) = (plan(0), plan(1));
+    assert_eq!(once.status, PlanStatus::Stalled);
+    assert!(again.iterations > once.iterations, "{} / {}", again.iterations, once.iterations);
+    assert!(again.cost.total < 0.99 * once.cost.total, "{} against {}", again.cost.total, once.cost.total);
+    let cut_in = |restarts: usize| {
+        let mut cfg = Config::default();
+        cfg.plan.stall_restarts = restarts;
+        Planning::new("cut_in", cfg).plan()
+    };
+    let (a, b) = (cut_in(0), cut_in(1));
+    assert_eq!(a.status, PlanStatus::Converged);
+    assert_eq!((a.iterations, a.cost.total), (b.iterations, b.cost.total));
 }
 
 /// A standing ego whose clean warm start puts its start off (it stands for the first 2 s and
@@ -663,4 +692,42 @@ fn the_start_state_is_queried_once_and_answers_as_a_fresh_query() {
     let beside = s.planner.problem(&snap).step_data(0, &other);
     assert_ne!(beside.risk, truth.risk);
     assert_eq!(p.step_data(0, &other), beside);
+}
+
+#[test]
+fn an_excess_risk_no_plain_way_on_avoids_is_not_bought_with_braking_at_the_cap() {
+    // The ego at 20 m/s with the truck beside it, 2 m behind in the next lane at the same speed
+    // (as DEU_A9-1_1's ego starts beside a car): its agents' risk is far over the budget before
+    // any input can act. With a fixed budget, the penalty on that excess brakes at the
+    // optimiser's cap; the attainable budget holds each step only to what braking comfortably
+    // or following the route leaves.
+    let mut sc = crate::common::scenario("multi_lane");
+    sc.agents.retain(|a| a.id == "truck");
+    sc.ego.start.v = 20.0;
+    let (x, v) = (-2.0, 20.0);
+    let s0 = AgentState { t: 0.0, pos: v2(x, -1.75), yaw: 0.0, v, vel: v2(v, 0.0), acc: 0.0 };
+    let s1 = AgentState { t: 8.0, pos: v2(x + 8.0 * v, -1.75), ..s0 };
+    sc.agents[0].track = Track { states: vec![s0, s1] };
+    let run = |decel: f64| {
+        let mut cfg = Config::default();
+        cfg.plan.risk_budget_decel = decel;
+        let mut s = Planning::of(sc.clone(), cfg);
+        let snap = s.snapshot();
+        let problem = s.planner.problem(&snap);
+        let budgets: Vec<f64> = (0..=problem.n()).map(|k| problem.risk_budget_at(k)).collect();
+        let plan = s.plan();
+        let hardest = plan.inputs.iter().map(|u| u[0]).fold(f64::INFINITY, f64::min);
+        (budgets, plan, hardest)
+    };
+    let budget = Config::default().plan.risk_budget;
+    let (fixed_budgets, fixed, fixed_hardest) = run(0.0);
+    assert!(fixed_budgets.iter().all(|&b| b == budget), "{fixed_budgets:?}");
+    assert!(fixed.agent_risk[0] > 10.0 * budget, "over the budget at the start: {:?}", fixed.agent_risk);
+    assert!(fixed_hardest <= -3.99, "a fixed budget brakes at the cap: {fixed_hardest}");
+    let (budgets, gentle, hardest) = run(3.0);
+    assert!((budgets[0] - gentle.agent_risk[0]).abs() < 1e-9, "step 0 is what it is: {budgets:?}");
+    assert!(budgets.iter().all(|&b| b >= budget), "{budgets:?}");
+    assert!(budgets[40..].iter().all(|&b| b == budget), "the truck passes within the horizon: {budgets:?}");
+    assert!(hardest > -3.75, "no braking at the cap: {hardest}");
+    assert!(gentle.agent_risk[40..].iter().all(|&r| r < budget), "{:?}", gentle.agent_risk);
 }
