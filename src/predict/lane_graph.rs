@@ -10,12 +10,14 @@ use crate::scene::{Agent, Map};
 
 pub struct LaneGraph;
 
-/// A candidate path: a centerline, where the agent starts on it, its initial lateral offset,
-/// the time to close that offset (see [`sample`]), and an unnormalised weight.
+/// A candidate path: a centerline, where the agent starts on it, its initial lateral offset and
+/// lateral velocity (left positive), the time to close that offset (see [`sample`]), and an
+/// unnormalised weight.
 struct PathHypothesis {
     line: Polyline,
     s0: f64,
     d0: f64,
+    v_lat: f64,
     blend: f64,
     weight: f64,
 }
@@ -81,7 +83,8 @@ impl LaneGraph {
             // Keep the lane.
             for (seq, w) in sequences(ctx.map, i, pr.s, need) {
                 if let Some(line) = concat(ctx.map, &seq) {
-                    out.push(PathHypothesis { line, s0: pr.s, d0: pr.d, blend: p.merge_time, weight: fit * w });
+                    let (s0, d0, blend, weight) = (pr.s, pr.d, p.merge_time, fit * w);
+                    out.push(PathHypothesis { line, s0, d0, v_lat, blend, weight });
                 }
             }
             // Change into a same-direction neighbour; lateral speed toward it raises the odds.
@@ -95,12 +98,14 @@ impl LaneGraph {
                     continue;
                 }
                 let odds = p.lane_change_prior * 2f64.powf(sign * v_lat / p.lateral_speed_scale);
+                let v_lat_target = s.vel.dot(&left_normal(target.centerline.tangent_at(tp.s)));
                 for (seq, w) in sequences(ctx.map, nb.lane, tp.s, need) {
                     if let Some(line) = concat(ctx.map, &seq) {
                         out.push(PathHypothesis {
                             line,
                             s0: tp.s,
                             d0: tp.d,
+                            v_lat: v_lat_target,
                             blend: p.lane_change_time,
                             weight: fit * odds * w,
                         });
@@ -119,16 +124,24 @@ const BLEND_SPEED: f64 = 1.0;
 
 /// Samples a path hypothesis under a speed profile. The lateral offset closes over the blend
 /// time, but no faster than over the distance [`BLEND_SPEED`] covers in it (not at all while
-/// the agent stands).
+/// the agent stands), on a cubic that starts at the agent's own lateral velocity: an agent
+/// already moving sideways goes on moving sideways (a car halfway through a cut-in at 3 m/s does
+/// not pause before it). An agent closing its offset faster than the blend time allows arrives
+/// sooner: the blend is shortened to `3 |d0| / |v_lat|`, the longest over which that cubic does
+/// not overshoot.
 fn sample(h: &PathHypothesis, v0: f64, acc: f64, v_max: f64, steps: usize, dt: f64) -> Vec<ModePoint> {
+    let closing = h.d0 * h.v_lat < 0.0;
+    let blend = if closing { h.blend.min(3.0 * h.d0.abs() / h.v_lat.abs()) } else { h.blend };
     let mut segment = 0;
     (0..=steps)
         .map(|i| {
             let t = i as f64 * dt;
             let (ds, v) = travel(v0, acc, v_max, t);
             let s = h.s0 + ds;
-            let progress = (t / h.blend).min(ds / (BLEND_SPEED * h.blend));
-            let d = h.d0 * (1.0 - smoothstep(progress));
+            let x = (t / blend).min(ds / (BLEND_SPEED * blend)).clamp(0.0, 1.0);
+            // Hermite basis: d(0) = d0, d'(0) = v_lat (over time, while `x` runs at 1 / blend),
+            // d(blend) = d'(blend) = 0.
+            let d = h.d0 * (1.0 - smoothstep(x)) + blend * h.v_lat * x * (1.0 - x) * (1.0 - x);
             let (on, tangent) = h.line.point_and_tangent_at(s, &mut segment);
             let pos: Vec2 = on + left_normal(tangent) * d;
             ModePoint { t, pos, v }

@@ -52,6 +52,29 @@ fn lane_change_becomes_likelier_with_lateral_speed() {
 }
 
 #[test]
+fn a_car_moving_sideways_is_predicted_to_go_on_moving_sideways() {
+    // At 1.4 s the cutter is halfway into the ego's lane (y = 2.26, the right lane's centre at
+    // 0), moving sideways at 3.2 m/s: it is there (y = 0.39) by 2.0 s. The likeliest mode starts
+    // at that lateral velocity instead of easing off the offset from rest (which put the cutter
+    // at y = 1.7 by 2.0 s, where the ego's keep-out and safety check looked for it).
+    let sc = scenario("cut_in");
+    let p = PredictionParams::default();
+    let preds = predict_all(&sc.map, &sc.agents, 1.4, &p, None);
+    let c = preds.iter().find(|x| sc.agents[x.agent].id == "cutter").unwrap();
+    check_modes(&c.modes, 60);
+    let best = c.modes.iter().max_by(|a, b| a.probability.total_cmp(&b.probability)).unwrap();
+    let (y0, y1) = (best.points[0].pos.y, best.points[1].pos.y);
+    let v_lat = (y1 - y0) / (best.points[1].t - best.points[0].t);
+    assert!((v_lat - c.state.vel.y).abs() < 0.3, "starts at {v_lat} m/s sideways, the cutter at {}", c.state.vel.y);
+    let at = |t: f64| best.points.iter().find(|q| (q.t - t).abs() < 1e-9).unwrap().pos.y;
+    let recorded = sc.agents[c.agent].track.states.iter().find(|s| (s.t - 2.0).abs() < 1e-9).unwrap().pos.y;
+    assert!((at(0.6) - recorded).abs() < 0.5, "at 2.0 s: predicted {}, recorded {recorded}", at(0.6));
+    // It settles on the lane's centre without overshooting it.
+    assert!(best.points.iter().all(|q| q.pos.y > -0.05), "no overshoot");
+    assert!(best.points.last().unwrap().pos.y.abs() < 0.05);
+}
+
+#[test]
 fn lane_graph_branches_at_an_intersection() {
     let sc = scenario("intersection_left_turn");
     let preds = predict_all(&sc.map, &sc.agents, 0.0, &PredictionParams::default(), None);
