@@ -85,8 +85,10 @@ pub struct PlanParams {
     /// risk than `risk_budget` at a step, that risk is the step's budget, so that an excess no
     /// comfortable braking avoids is not bought with braking at the cap (the budget is the
     /// smaller of that and following the route at the desired speed). 0 keeps the budget
-    /// fixed. Default 0 (off). At 3 (`vehicle.comfort_decel`) the corpus gains a file and a
-    /// goal, but NGSIM's USA_Peach-4_8 misses its goal (docs/corpus-history.md).
+    /// fixed, as does an ego slower than 0.5 m/s. Default 0 (off). At 3 (`vehicle.comfort_decel`)
+    /// the corpus gains a file and a goal, but three steps brake below -4.05 m/s^2 where no
+    /// contact forced them, and against reacting traffic one more collision is the ego's
+    /// (docs/corpus-history.md).
     pub risk_budget_decel: f64,
     /// Weight in the cost of the footprint risk of the followers: agents behind the ego's rear,
     /// in its lane (beside it by less than its width) at the planning instant [-]. Default 0. A

@@ -101,14 +101,17 @@ impl Problem<'_> {
     /// desired speed. A budget that neither keeps is not bought with braking at the cap: its
     /// penalty prices only the risk beyond what the better of them leaves (DEU_A9-1_1 braked at
     /// the optimiser's cap for 1.4 s with a faster car beside it, at 2.4 times the budget before
-    /// any input could act). 0 there (the default) keeps the budget
-    /// fixed (see [`crate::config::PlanParams::risk_budget_decel`]).
+    /// any input could act). 0 there (the default) keeps the budget fixed (see
+    /// [`crate::config::PlanParams::risk_budget_decel`]), and so does an ego slower than
+    /// [`BUDGET_MOVING_SPEED`]: braking it is standing, and an excess it has while it stands is
+    /// no braking's doing (it would excuse waiting in an agent's field; NGSIM's USA_Peach-4_8
+    /// waited beside car 520 and missed its goal).
     pub fn risk_budget_at(&self, k: usize) -> f64 {
         let budgets = self.attainable_budget.get_or_init(|| {
             let b = self.params.risk_budget;
             let decel = self.params.risk_budget_decel;
             let mut out = vec![b; self.n() + 1];
-            if decel <= 0.0 {
+            if decel <= 0.0 || self.x0[V] < BUDGET_MOVING_SPEED {
                 return out;
             }
             let ways = [SpeedTarget::BrakeAt(decel), SpeedTarget::Desired];
@@ -163,6 +166,10 @@ impl Problem<'_> {
         out
     }
 }
+
+/// An ego at the planning instant slower than this [m/s] keeps the fixed risk budget (see
+/// [`Problem::risk_budget_at`]).
+const BUDGET_MOVING_SPEED: f64 = 0.5;
 
 /// Lateral offsets [m] of the shifted route followers (half a lane and a lane of 3.5 m, to each
 /// side): a local method does not leave the basin of passing through an agent's field in the

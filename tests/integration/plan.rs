@@ -703,15 +703,16 @@ fn an_excess_risk_no_plain_way_on_avoids_is_not_bought_with_braking_at_the_cap()
     // or following the route leaves.
     let mut sc = crate::common::scenario("multi_lane");
     sc.agents.retain(|a| a.id == "truck");
-    sc.ego.start.v = 20.0;
     let (x, v) = (-2.0, 20.0);
     let s0 = AgentState { t: 0.0, pos: v2(x, -1.75), yaw: 0.0, v, vel: v2(v, 0.0), acc: 0.0 };
     let s1 = AgentState { t: 8.0, pos: v2(x + 8.0 * v, -1.75), ..s0 };
     sc.agents[0].track = Track { states: vec![s0, s1] };
-    let run = |decel: f64| {
+    let run = |v0: f64, decel: f64| {
         let mut cfg = Config::default();
         cfg.plan.risk_budget_decel = decel;
-        let mut s = Planning::of(sc.clone(), cfg);
+        let mut sc = sc.clone();
+        sc.ego.start.v = v0;
+        let mut s = Planning::of(sc, cfg);
         let snap = s.snapshot();
         let problem = s.planner.problem(&snap);
         let budgets: Vec<f64> = (0..=problem.n()).map(|k| problem.risk_budget_at(k)).collect();
@@ -720,14 +721,18 @@ fn an_excess_risk_no_plain_way_on_avoids_is_not_bought_with_braking_at_the_cap()
         (budgets, plan, hardest)
     };
     let budget = Config::default().plan.risk_budget;
-    let (fixed_budgets, fixed, fixed_hardest) = run(0.0);
+    let (fixed_budgets, fixed, fixed_hardest) = run(20.0, 0.0);
     assert!(fixed_budgets.iter().all(|&b| b == budget), "{fixed_budgets:?}");
     assert!(fixed.agent_risk[0] > 10.0 * budget, "over the budget at the start: {:?}", fixed.agent_risk);
     assert!(fixed_hardest <= -3.99, "a fixed budget brakes at the cap: {fixed_hardest}");
-    let (budgets, gentle, hardest) = run(3.0);
+    let (budgets, gentle, hardest) = run(20.0, 3.0);
     assert!((budgets[0] - gentle.agent_risk[0]).abs() < 1e-9, "step 0 is what it is: {budgets:?}");
     assert!(budgets.iter().all(|&b| b >= budget), "{budgets:?}");
     assert!(budgets[40..].iter().all(|&b| b == budget), "the truck passes within the horizon: {budgets:?}");
     assert!(hardest > -3.75, "no braking at the cap: {hardest}");
     assert!(gentle.agent_risk[40..].iter().all(|&r| r < budget), "{:?}", gentle.agent_risk);
+    // A standing ego keeps the fixed budget: its braking is standing, which excuses nothing.
+    let (standing, plan, _) = run(0.0, 3.0);
+    assert!(plan.agent_risk[0] > budget, "over the budget at the start: {:?}", plan.agent_risk);
+    assert!(standing.iter().all(|&b| b == budget), "{standing:?}");
 }
