@@ -66,12 +66,13 @@ impl Problem<'_> {
                 .atan()
                 .clamp(-v.max_steer, v.max_steer);
             let w = ((steer_goal - x[4]) / p.dt).clamp(-v.max_steer_rate, v.max_steer_rate);
-            let brake = |v_goal: f64| ((v_goal - x[V]) / p.dt).clamp(-p.fallback_decel, 0.0);
+            // Braking to a stop at `decel`.
+            let brake = |decel: f64| (-x[V] / p.dt).clamp(-decel, 0.0);
             let a = match target {
                 SpeedTarget::Desired => (v_ref - x[V]).clamp(min_accel, v.max_accel),
                 SpeedTarget::Fraction(f) => (f * v_ref - x[V]).clamp(min_accel, v.max_accel),
-                SpeedTarget::Brake => brake(0.0),
-                SpeedTarget::BrakeAt(decel) => ((0.0 - x[V]) / p.dt).clamp(-decel.min(-min_accel), 0.0),
+                SpeedTarget::Brake => brake(p.fallback_decel),
+                SpeedTarget::BrakeAt(decel) => brake(decel.min(-min_accel)),
                 SpeedTarget::BrakeHard => (-x[V] / p.dt).max(v.min_accel),
                 SpeedTarget::StopWithin(dist) => {
                     // v(s) = sqrt(2 b (dist - s)) reaches zero at `dist` with deceleration b.
@@ -110,22 +111,17 @@ impl Problem<'_> {
         let budgets = self.attainable_budget.get_or_init(|| {
             let b = self.params.risk_budget;
             let decel = self.params.risk_budget_decel;
-            let mut out = vec![b; self.n() + 1];
             if decel <= 0.0 || self.x0[V] < BUDGET_MOVING_SPEED {
-                return out;
+                return vec![b; self.n() + 1];
             }
-            let ways = [SpeedTarget::BrakeAt(decel), SpeedTarget::Desired];
             let mut least = vec![f64::INFINITY; self.n() + 1];
-            for way in ways {
+            for way in [SpeedTarget::BrakeAt(decel), SpeedTarget::Desired] {
                 let xs = self.model.rollout(&self.x0, &self.follow_route(way), self.params.dt);
                 for (k, x) in xs.iter().enumerate() {
                     least[k] = least[k].min(self.field_part(k, x).0.agents.value);
                 }
             }
-            for (o, l) in out.iter_mut().zip(least) {
-                *o = o.max(l);
-            }
-            out
+            least.into_iter().map(|l| l.max(b)).collect()
         });
         budgets.get(k).copied().unwrap_or(self.params.risk_budget)
     }

@@ -83,8 +83,7 @@ impl LaneGraph {
             // Keep the lane.
             for (seq, w) in sequences(ctx.map, i, pr.s, need) {
                 if let Some(line) = concat(ctx.map, &seq) {
-                    let (s0, d0, blend, weight) = (pr.s, pr.d, p.merge_time, fit * w);
-                    out.push(PathHypothesis { line, s0, d0, v_lat, blend, weight });
+                    out.push(PathHypothesis { line, s0: pr.s, d0: pr.d, v_lat, blend: p.merge_time, weight: fit * w });
                 }
             }
             // Change into a same-direction neighbour; lateral speed toward it raises the odds.
