@@ -45,6 +45,8 @@ pub const MAX_ANGLE: f64 = 100.0;
 /// Largest steering angle magnitude [rad] and steering rate [rad/s].
 pub const MAX_STEER: f64 = std::f64::consts::FRAC_PI_2;
 pub const MAX_STEER_RATE: f64 = 10.0;
+/// Acceleration times speed of an ego [m^2/s^3] (a sports car's 1000 kW per tonne).
+pub const MAX_ACCEL_POWER: f64 = 1000.0;
 /// Latest time stamp of anything, and the longest scenario [s] (one day, one hour).
 pub const MAX_TIME: f64 = 86_400.0;
 pub const MAX_DURATION: f64 = 3_600.0;

@@ -55,6 +55,19 @@ pub fn goal_station(map: &Map, route: &[usize], reference: &Polyline, goal: &Goa
 /// the shapes' outlines within half a lane of the reference. None for a goal without a place or
 /// off the reference.
 pub fn goal_exit(reference: &Polyline, goal: &GoalState) -> Option<f64> {
+    outline_stations(reference, goal).reduce(f64::max)
+}
+
+/// Where along the reference the ego enters a goal state's region [m]: the nearest station of
+/// the shapes' outlines within half a lane of the reference. None for a goal without a shape or
+/// off the reference.
+pub fn goal_entry(reference: &Polyline, goal: &GoalState) -> Option<f64> {
+    outline_stations(reference, goal).reduce(f64::min)
+}
+
+/// The stations of a goal's shape outlines within half a lane of the reference (a circle: its
+/// centre and the points a radius before and after it along the reference).
+fn outline_stations<'a>(reference: &'a Polyline, goal: &'a GoalState) -> impl Iterator<Item = f64> + 'a {
     // Outline points this close to the reference belong to the route's lanes [m].
     const NEAR: f64 = 4.0;
     let outline = |shape: &GoalShape| -> Vec<Vec2> {
@@ -62,19 +75,15 @@ pub fn goal_exit(reference: &Polyline, goal: &GoalState) -> Option<f64> {
             GoalShape::Circle { center, radius } => {
                 let s = reference.project(*center).s;
                 let t = reference.tangent_at(s);
-                vec![center + t * *radius, *center]
+                vec![center + t * *radius, *center, center - t * *radius]
             }
             GoalShape::Polygon(p) => p.points().to_vec(),
         }
     };
-    goal.shapes
-        .iter()
-        .flat_map(outline)
-        .filter_map(|p| {
-            let pr = reference.project(p);
-            (pr.d.abs() <= NEAR).then_some(pr.s)
-        })
-        .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.max(s))))
+    goal.shapes.iter().flat_map(outline).filter_map(move |p| {
+        let pr = reference.project(p);
+        (pr.d.abs() <= NEAR).then_some(pr.s)
+    })
 }
 
 /// The lanes a goal state lies on: its own goal lanes, or the lanes its shapes overlap.

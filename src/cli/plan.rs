@@ -138,7 +138,7 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<()> {
             route_profile: planner.profile(),
             road_closed: problem.road_closed,
             weights: planner.params(),
-            bounds: planner.vehicle(),
+            bounds: &problem.vehicle,
             field_grid: grid,
             field: layers.total.clone(),
             initial_guess: planner::plan::scp::start(&problem, None).us.iter().map(|u| [u[0], u[1]]).collect(),

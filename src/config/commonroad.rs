@@ -76,6 +76,9 @@ pub struct VehicleType {
     /// Steering angle and steering rate bounds [rad, rad/s].
     pub max_steer: f64,
     pub max_steer_rate: f64,
+    /// Bound on acceleration times speed [m^2/s^3], `a_max v_switch` of the model's longitudinal
+    /// parameters: above `v_switch` the KS model's acceleration is at most `a_max v_switch / v`.
+    pub max_accel_power: f64,
 }
 
 impl VehicleType {
@@ -88,15 +91,24 @@ impl VehicleType {
         b: 1.4227170936,
         max_steer: 1.066,
         max_steer_rate: 0.4,
+        max_accel_power: 11.5 * 7.319,
     };
 
     pub fn of(id: u8) -> Option<VehicleType> {
-        let t =
-            |length, width, a, b, max_steer| VehicleType { id, length, width, a, b, max_steer, max_steer_rate: 0.4 };
+        let t = |length, width, a, b, max_steer, v_switch: f64| VehicleType {
+            id,
+            length,
+            width,
+            a,
+            b,
+            max_steer,
+            max_steer_rate: 0.4,
+            max_accel_power: 11.5 * v_switch,
+        };
         match id {
-            1 => Some(t(4.298, 1.674, 0.88392, 1.50876, 0.91)),
+            1 => Some(t(4.298, 1.674, 0.88392, 1.50876, 0.91, 4.755)),
             2 => Some(VehicleType::BMW_320I),
-            3 => Some(t(4.569, 1.844, 1.1507916024, 1.3211363976, 1.023)),
+            3 => Some(t(4.569, 1.844, 1.1507916024, 1.3211363976, 1.023, 7.824)),
             _ => None,
         }
     }

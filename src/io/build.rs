@@ -261,6 +261,7 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, duration: f64, src: &Source) -> 
     };
     let max_steer = e.max_steer.map(|v| positive(src, &f("max_steer"), v)).transpose()?;
     let max_steer_rate = e.max_steer_rate.map(|v| positive(src, &f("max_steer_rate"), v)).transpose()?;
+    let max_accel_power = e.max_accel_power.map(|v| positive(src, &f("max_accel_power"), v)).transpose()?;
     let body = Body { length: e.length, width: e.width, wheelbase: e.wheelbase, rear_offset };
     // The file gives the footprint centre; the scene keeps the rear axle, the model's reference point.
     let pos = v2(e.x, e.y);
@@ -272,6 +273,7 @@ fn build_ego(e: &RawEgo, path: &str, map: &Map, duration: f64, src: &Source) -> 
         body,
         max_steer,
         max_steer_rate,
+        max_accel_power,
         desired_speed: e.desired_speed,
         speed_limits: speed_limit_stations(map, &route, &reference),
         route,

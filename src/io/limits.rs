@@ -169,6 +169,9 @@ fn ego(e: &RawEgo, path: &str, src: &Source, total: &mut usize) -> Res {
     if let Some(s) = e.max_steer_rate {
         at(src, &f("max_steer_rate"), at_most(s, b::MAX_STEER_RATE, "a steering rate [rad/s]"))?;
     }
+    if let Some(s) = e.max_accel_power {
+        at(src, &f("max_accel_power"), at_most(s, b::MAX_ACCEL_POWER, "an acceleration times speed [m^2/s^3]"))?;
+    }
     at(src, &f("desired_speed"), at_most(e.desired_speed, b::MAX_SPEED, "a speed [m/s]"))?;
     if let Some(s) = e.start {
         at(src, &f("start"), at_most(s, b::MAX_TIME, "a start time [s]"))?;

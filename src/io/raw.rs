@@ -164,6 +164,8 @@ pub(crate) struct RawEgo {
     pub max_steer: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_steer_rate: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_accel_power: Option<f64>,
     pub desired_speed: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub route: Option<Vec<String>>,

@@ -48,7 +48,7 @@ impl Problem<'_> {
     /// Pure pursuit of the reference shifted `offset` to the left, looking `look_ahead` seconds
     /// of travel ahead (at least 4 m), with the speed controller of `target`.
     fn pursue(&self, target: SpeedTarget, offset: f64, look_ahead: f64) -> Vec<Input> {
-        let (p, v) = (self.params, self.vehicle);
+        let (p, v) = (self.params, &self.vehicle);
         let min_accel = self.planned_min_accel();
         let mut x = self.x0;
         let mut travelled = 0.0;

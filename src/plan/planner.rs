@@ -12,7 +12,7 @@ use super::qp::QpBackend;
 use super::safety::checked;
 use super::scp::{optimise, Plan, PlanStatus};
 use super::snapshot::Snapshot;
-use super::speed::speed_target;
+use super::speed::{accel_bound, speed_target};
 use super::terms::slacks;
 use crate::config::{Config, PlanParams, VehicleParams};
 use crate::scene::{Ego, Map};
@@ -127,11 +127,12 @@ pub struct Score {
     pub clamped: bool,
 }
 
-/// The config's vehicle limits, tightened by the ego vehicle's own steering limits.
+/// The config's vehicle limits, tightened by the ego vehicle's own steering and power limits.
 pub fn vehicle_limits(cfg: &VehicleParams, ego: &Ego) -> VehicleParams {
     VehicleParams {
         max_steer: ego.max_steer.map_or(cfg.max_steer, |m| m.min(cfg.max_steer)),
         max_steer_rate: ego.max_steer_rate.map_or(cfg.max_steer_rate, |m| m.min(cfg.max_steer_rate)),
+        max_accel_power: ego.max_accel_power.map_or(cfg.max_accel_power, |m| m.min(cfg.max_accel_power)),
         ..cfg.clone()
     }
 }
@@ -168,7 +169,10 @@ fn assemble<'a>(
         ahead,
         followers,
         cost_weights,
-        vehicle,
+        vehicle: VehicleParams {
+            max_accel: accel_bound(ego, vehicle, profile, snap.t, station, snap.state.v, params.dt),
+            ..vehicle.clone()
+        },
         params,
         goal_window: ego
             .target()

@@ -45,7 +45,9 @@ pub struct Problem<'a> {
     pub followers: Vec<usize>,
     /// Each field agent's weight in the risk cost (indexed like `field.agents`).
     pub cost_weights: Vec<f64>,
-    pub vehicle: &'a VehicleParams,
+    /// The vehicle's limits in this problem (the acceleration bound raised for a timed goal out
+    /// of reach, see [`super::speed::accel_bound`]).
+    pub vehicle: VehicleParams,
     pub params: &'a PlanParams,
     /// A timed goal's window [s], relative to the planning instant (a goal with a place): the
     /// states inside it get the config's `goal_factor` on their lateral and heading tracking
@@ -371,7 +373,7 @@ impl Problem<'_> {
 
     /// Notes on soft limits already broken at the start.
     pub fn start_notes(&self) -> Vec<String> {
-        let (x0, veh) = (&self.x0, self.vehicle);
+        let (x0, veh) = (&self.x0, &self.vehicle);
         let mut notes = Vec::new();
         if x0[V] > veh.max_speed {
             notes.push(format!(

@@ -108,7 +108,7 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
     let xs: Vec<State> = plan.states.iter().map(to_state).collect();
     let Some(hit) = problem.first_contact(&xs) else { return plan };
     let inputs = plan.model_inputs();
-    let v = problem.vehicle;
+    let v = &problem.vehicle;
     // (name, inputs, whether it must stay inside the corridor as braking hard does)
     let mut candidates: Vec<(String, Vec<Input>, bool)> = Vec::new();
     if let Some(w) = warm.filter(|w| w.len() == problem.n()) {

@@ -115,7 +115,7 @@ impl Plan {
 /// model; returns the point that represents `t` in its variables (states, inputs, and slacks at
 /// the violations).
 pub fn build_qp(problem: &Problem, t: &Trajectory, trust: &TrustRegion, curvature: Curvature, qp: &mut Qp) -> Vec<f64> {
-    let (p, veh) = (problem.params, problem.vehicle);
+    let (p, veh) = (problem.params, &problem.vehicle);
     let n = problem.n();
     let layout = Layout::new(n);
     qp.reset(&layout);

@@ -2,6 +2,9 @@
 //! says), faster where no limit is set and that would miss a timed goal, slower only to be inside
 //! the goal region when its time window opens, and within the goal's speed window on arrival.
 
+use super::profile::RouteProfile;
+use crate::config::VehicleParams;
+use crate::routing::goal_entry;
 use crate::scene::Ego;
 
 /// Lowest speed target towards a goal [m/s].
@@ -68,4 +71,57 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
         }
     }
     v
+}
+
+/// The plan's acceleration bound at time `t` from station `s` at speed `v`: the vehicle's
+/// `max_accel`, or its `goal_max_accel` while a timed goal lies ahead that
+/// - accelerating at `max_accel` on a straight road would not bring the footprint's centre to
+///   the goal's station (its region's centre) before the window closes: the comfortable bound,
+///   not the route's curves, keeps the ego from the goal, and
+/// - accelerating at `goal_max_accel` along the route, within its curves' and speed limits'
+///   caps (see [`reach`]), would bring it into the region (past its near end, see
+///   [`goal_entry`]) before the window closes: a goal out of reach either way is not hurried to;
+///
+/// either within the vehicle's power over a plan step of `dt` from `v` (see
+/// [`VehicleParams::power_limited`]). A goal whose time is short of what comfort allows is
+/// still reached where the vehicle can: the speed target (see [`speed_target`]) asks for the
+/// speed, this lets the plan take it. Judged against the window's end, not the middle the speed
+/// target aims at: a long window is not hurried into (on the corpus the middle raised the bound
+/// in C-DEU_MONAEast-2_1280, whose ego then braked beyond comfort behind reacting traffic).
+pub fn accel_bound(ego: &Ego, veh: &VehicleParams, profile: &RouteProfile, t: f64, s: f64, v: f64, dt: f64) -> f64 {
+    veh.power_limited(goal_accel(ego, veh, profile, t, s, v), v, dt)
+}
+
+/// [`accel_bound`] before the vehicle's power limit.
+fn goal_accel(ego: &Ego, veh: &VehicleParams, profile: &RouteProfile, t: f64, s: f64, v: f64) -> f64 {
+    let (Some(goal), Some(station)) = (ego.target(), ego.goal_station) else { return veh.max_accel };
+    let Some([_, t1]) = goal.time else { return veh.max_accel };
+    let left = t1 - t;
+    if left <= 0.0 || station <= s {
+        return veh.max_accel;
+    }
+    // A lane goal is entered where its lane starts, 5 m before its station.
+    let entry = if goal.lanes.is_empty() { goal_entry(&ego.reference, goal).unwrap_or(station) } else { station - 5.0 };
+    let comfortable = s + v.max(0.0) * left + 0.5 * veh.max_accel * left * left;
+    if comfortable < station && reach(veh, profile, s, v, left, veh.goal_max_accel) >= entry.min(station) {
+        veh.goal_max_accel
+    } else {
+        veh.max_accel
+    }
+}
+
+/// The station reached in `time` from station `s` at speed `v`, accelerating at `accel` (within
+/// the vehicle's power) and never faster than the route's caps (curves, speed limits) and
+/// `max_speed` [m].
+pub fn reach(veh: &VehicleParams, profile: &RouteProfile, mut s: f64, mut v: f64, time: f64, accel: f64) -> f64 {
+    const DT: f64 = 0.1;
+    let steps = (time / DT).ceil() as usize;
+    for k in 0..steps {
+        let h = DT.min(time - k as f64 * DT);
+        let cap = profile.speed_cap(s, false).min(profile.limit_cap_slope(s).0).min(veh.max_speed);
+        let v1 = (v + veh.power_limited(accel, v, h) * h).min(cap);
+        s += 0.5 * (v + v1) * h;
+        v = v1;
+    }
+    s
 }

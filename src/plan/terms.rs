@@ -316,7 +316,7 @@ fn violation(rows: &[Row; 2], kind: SlackKind) -> f64 {
 
 /// The rows of a soft constraint at state `x`.
 pub fn rows(p: &Problem, kind: SlackKind, x: &State, d: &StepData) -> [Row; 2] {
-    let veh = p.vehicle;
+    let veh = &p.vehicle;
     let mut g = [0.0; NX];
     match kind {
         SlackKind::Speed => {

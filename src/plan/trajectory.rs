@@ -68,7 +68,7 @@ impl Problem<'_> {
 
     /// Inputs clamped to their hard bounds.
     fn clamped(&self, us: Vec<Input>) -> Vec<Input> {
-        let v = self.vehicle;
+        let v = &self.vehicle;
         us.into_iter()
             .map(|u| Input::new(u[0].clamp(v.min_accel, v.max_accel), u[1].clamp(-v.max_steer_rate, v.max_steer_rate)))
             .collect()

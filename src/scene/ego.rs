@@ -76,6 +76,10 @@ pub struct Ego {
     /// the smaller of these and the config's.
     pub max_steer: Option<f64>,
     pub max_steer_rate: Option<f64>,
+    /// The vehicle's own bound on acceleration times speed [m^2/s^3] (its engine's power per
+    /// mass; see [`crate::config::VehicleParams::max_accel_power`]); the planner uses the smaller
+    /// of this and the config's.
+    pub max_accel_power: Option<f64>,
     /// Desired cruise speed [m/s], where no speed limit is set (see `speed_limits`).
     pub desired_speed: f64,
     /// The speed limits along `reference`: (station from which it holds [m], limit [m/s]),

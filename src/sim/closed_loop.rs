@@ -114,7 +114,9 @@ impl<'a> ClosedLoop<'a> {
             cfg,
             opts,
             model: *planner.model(),
-            vehicle: planner.vehicle().clone(),
+            // Whatever a plan may ask for, the vehicle applies: its acceleration up to the bound
+            // a timed goal out of reach raises the plan's to.
+            vehicle: VehicleParams { max_accel: planner.vehicle().goal_max_accel, ..planner.vehicle().clone() },
             planner,
             road: Perception::road(&scenario.map, ego, cfg),
             x: to_state(&ego.start),
@@ -314,14 +316,15 @@ impl<'a> ClosedLoop<'a> {
 }
 
 /// The input the vehicle can apply over a step of `dt`: acceleration and steering rate within
-/// their limits, no reversing (the speed stops at 0 within the step), the steering angle kept
+/// their limits (the acceleration within the vehicle's power, see
+/// [`VehicleParams::power_limited`]), no reversing (the speed stops at 0 within the step), the steering angle kept
 /// within its bound, and the friction circle `a^2 + (v^2 tan(steer) / L)^2 <= max_total_accel^2`
 /// kept at the start of the step (the acceleration yields to the cornering) and, as far as the
 /// steering rate allows, at the end (the steering opens). The driven trajectory is then exactly
 /// the model's, and within the limits CommonRoad's KS check tests.
 pub fn applicable(u: &Input, x: &State, v: &VehicleParams, wheelbase: f64, dt: f64) -> Input {
     let lateral = |speed: f64, steer: f64| speed * speed * steer.tan().abs() / wheelbase;
-    let mut accel = u[0].clamp(v.min_accel, v.max_accel).max(-x[V] / dt);
+    let mut accel = v.power_limited(u[0].clamp(v.min_accel, v.max_accel), x[V], dt).max(-x[V] / dt);
     let room = (v.max_total_accel.powi(2) - lateral(x[V], x[STEER]).powi(2)).max(0.0).sqrt();
     if accel.abs() > room {
         accel = accel.signum() * room;

@@ -67,6 +67,8 @@ fn all_shipped_scenarios_import_in_both_layouts() {
         assert_eq!((e.body.length, e.body.width), (4.508, 1.61));
         assert!((e.body.rear_offset - 1.4227170936).abs() < 1e-12 && (e.body.wheelbase - 2.5789128).abs() < 1e-9);
         assert_eq!(e.max_steer_rate, Some(0.4));
+        // Its KS model's power: above v_switch = 7.319 m/s it accelerates at most 11.5 x 7.319 / v.
+        assert!(e.max_accel_power.is_some_and(|p| (p - 11.5 * 7.319).abs() < 1e-9));
         let goal = e.target().expect("every shipped problem has a goal");
         assert!(goal.time.is_some() && !goal.shapes.is_empty());
         assert!(!e.route.is_empty() && e.desired_speed > 0.0);

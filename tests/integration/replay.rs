@@ -485,3 +485,60 @@ polygons = [[[40.0, -1.75], [60.0, -1.75], [60.0, 1.75], [40.0, 1.75]]]
     assert_eq!(ids, ["a", "b", "c"]);
     assert!(sc.ego.reference.length() >= 480.0, "{}", sc.ego.reference.length());
 }
+
+#[test]
+fn a_timed_goal_out_of_comfortable_reach_is_reached_with_the_goal_acceleration() {
+    // From 5 m/s the goal box 55 to 65 m ahead is open from 3 to 4 s, no speed limit is set.
+    // At the comfortable 2.5 m/s^2 the ego covers 5 x 4 + 1.25 x 16 = 40 m by the window's end:
+    // out of reach. The plan's acceleration bound rises to `goal_max_accel` (6 m/s^2 covers 68 m)
+    // while the goal is out of reach at `max_accel` and within reach at `goal_max_accel`, and
+    // falls back once it is not; the vehicle's power (`max_accel_power`) bounds it above 14 m/s.
+    use planner::plan::model::Input;
+    use planner::plan::{Perception, Planner, Snapshot};
+    let text = r#"name = "late"
+duration = 6.0
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [300.0, 0.0]]
+width = 3.5
+[ego]
+x = 10.0
+y = 0.0
+yaw = 0.0
+v = 5.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 5.0
+[ego.goal]
+polygons = [[[65.0, -1.75], [75.0, -1.75], [75.0, 1.75], [65.0, 1.75]]]
+time = [3.0, 4.0]
+"#;
+    let sc = planner::io::scenario::parse("late.toml", text).unwrap_or_else(|e| panic!("{e}"));
+    let cfg = Config::default();
+    let perception = Perception::observe(&sc, &sc.agents, 0.0, &cfg, None);
+    let planner = Planner::new(&sc.ego, &sc.map, &cfg);
+    let bound = |t: f64, x: f64, v: f64| {
+        let mut state = sc.ego.start;
+        (state.pose.rear_axle.x, state.v) = (x, v);
+        planner.problem(&Snapshot { t, state, u_prev: Input::zeros(), perception: &perception }).vehicle.max_accel
+    };
+    assert_eq!(bound(0.0, 8.0, 5.0), 6.0, "out of reach at 2.5 m/s^2");
+    assert_eq!(bound(1.0, 30.0, 18.0), 2.5, "within reach: the comfortable bound");
+    assert_eq!(bound(5.0, 30.0, 5.0), 2.5, "the window has closed");
+    assert_eq!(bound(2.0, 8.0, 5.0), 2.5, "out of reach even at 6 m/s^2 (22 m in the 2 s left): not hurried");
+    let reached = |cfg: &Config| {
+        let (r, trace) = replay(&sc, cfg, &ReplayOptions::default(), "t").unwrap();
+        let top = trace.steps.iter().map(|s| s.accel).fold(f64::NEG_INFINITY, f64::max);
+        // Within the vehicle's power: the acceleration times the speed at each step's end.
+        let power = cfg.vehicle.max_accel_power;
+        assert!(trace.steps.iter().all(|s| s.accel * (s.state.v + s.accel * 0.1) <= power + 1e-9));
+        (r.goal.is_some_and(|g| g.reached), top)
+    };
+    let (yes, top) = reached(&cfg);
+    assert!(yes && top > 2.5 && top <= 6.0 + 1e-9, "{yes} {top}");
+    let mut off = Config::default();
+    off.vehicle.goal_max_accel = off.vehicle.max_accel;
+    let (no, top) = reached(&off);
+    assert!(!no && top <= 2.5 + 1e-9, "{no} {top}");
+}

@@ -243,6 +243,7 @@ fn ego(
         rear_axle_offset: Some(vehicle.b),
         max_steer: Some(vehicle.max_steer),
         max_steer_rate: Some(vehicle.max_steer_rate),
+        max_accel_power: Some(vehicle.max_accel_power),
         desired_speed: 1.0,
         route: None,
         goal: None,
