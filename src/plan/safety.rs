@@ -13,8 +13,10 @@
 //! braking hard along the plan's path, swerving while braking (onto the route shifted half a
 //! lane and a lane to either side, only where the footprint stays as far inside the drivable
 //! corridor as braking hard keeps it: an obstacle too near to stop for), speeding up along the
-//! plan's path (to clear crossing traffic rather than stop in its path). If none touches later
-//! than the plan, the plan stays, and says so.
+//! plan's path (to clear crossing traffic rather than stop in its path; also only where it stays
+//! as far inside the corridor: along a plan that drifts off the road, speeding up carried the
+//! ego off it, as at the end of C-DEU_MONAWest-2_1's map). If none touches later than the plan,
+//! the plan stays, and says so.
 
 use super::guess::{SpeedTarget, LATERAL_OFFSETS};
 use super::layout::SlackKind;
@@ -131,7 +133,7 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
         let name = format!("swerving {:.2} m to the {side} while braking", d.abs());
         candidates.push((name, problem.swerve(d), true));
     }
-    candidates.push(("speeding up along the plan's path".into(), problem.along_path(&inputs, v.max_accel), false));
+    candidates.push(("speeding up along the plan's path".into(), problem.along_path(&inputs, v.max_accel), true));
     // Latest touch of the grown boxes first; among equals (an ego already inside the margin
     // touches at the first step whatever it does), the latest touch of the boxes themselves.
     let rank = |xs: &[State], grown: Option<Contact>| {

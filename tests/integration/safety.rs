@@ -1,6 +1,7 @@
 //! The checked safety filter: a plan that runs into a standing truck is replaced by a checked
 //! alternative that does not touch it within the safety horizon; a plan that touches nothing is
-//! kept as it is; a follower closing in from behind is not the ego's to avoid.
+//! kept as it is; a follower closing in from behind is not the ego's to avoid; speeding up is no
+//! alternative where it leaves the road.
 
 use planner::config::Config;
 use planner::geometry::v2;
@@ -160,4 +161,62 @@ fn an_ego_already_inside_the_margin_does_not_drive_on_into_the_car_ahead() {
     assert!(out.inputs.iter().all(|u| u[0] <= 0.0), "the ego stays: {:?}", out.notes);
     let moved = out.states.iter().map(|st| (st.pose.rear_axle - rear).norm()).fold(0.0, f64::max);
     assert!(moved < 1e-9, "{moved}");
+}
+
+#[test]
+fn speeding_up_is_not_taken_where_it_leaves_the_road() {
+    // A pedestrian steps from the right verge towards the ego's lane, just ahead of the ego,
+    // while the plan drifts to the right and off the road. Braking at any rate leaves the ego in
+    // the pedestrian's path; a group waits in the left lane, where a swerve would go; speeding
+    // up along the plan's path would pass before the pedestrian arrives, but off the road, and
+    // the filter takes no alternative that leaves the corridor further than braking hard does.
+    use planner::scene::{Agent, AgentClass};
+    // The cut-in road (the ego in the right lane at y = 0, 13 m/s) without its traffic.
+    let mut sc = crate::common::scenario("cut_in");
+    let front = sc.ego.start.pose.centre(&sc.ego.body).x + sc.ego.body.length / 2.0;
+    // 12 m ahead of the ego's front; it reaches the drifting ego's side at about 1.15 s, when at
+    // 13 m/s the ego's rear is 1.2 m short of passing it and speeding up at 2.5 m/s^2 it has.
+    let start = AgentState {
+        t: 0.0,
+        pos: v2(front + 12.0, -3.72),
+        yaw: std::f64::consts::FRAC_PI_2,
+        v: 1.6,
+        vel: v2(0.0, 1.6),
+        acc: 0.0,
+    };
+    let later = AgentState { t: 8.0, pos: v2(front + 12.0, -3.72 + 8.0 * 1.6), ..start };
+    let walker = Agent {
+        id: "walker".into(),
+        class: AgentClass::Pedestrian,
+        length: 0.5,
+        width: 0.5,
+        track: Track { states: vec![start, later] },
+        sizes: Vec::new(),
+        shapes: Vec::new(),
+    };
+    let waiting = |i: usize, y: f64| {
+        let s = AgentState { pos: v2(front + 8.0 + 1.5 * i as f64, y), v: 0.0, vel: v2(0.0, 0.0), ..start };
+        Agent { id: format!("waiting {i} at {y}"), track: Track { states: vec![s] }, ..walker.clone() }
+    };
+    sc.agents = vec![walker.clone()];
+    sc.agents.extend((0..4).flat_map(|i| [waiting(i, 1.9), waiting(i, 3.5)]));
+    let s = Planning::of(sc, Config::default());
+    let snap = s.snapshot();
+    let problem = s.planner.problem(&snap);
+    let n = problem.n();
+    let body = &s.scenario.ego.body;
+    let horizon = (problem.params.safety_horizon / problem.params.dt).round() as usize;
+    let leaves = |p: &Plan| {
+        p.states
+            .iter()
+            .take(horizon + 1)
+            .any(|st| st.pose.corners(body).iter().any(|c| !s.scenario.map.is_drivable(*c)))
+    };
+    let drift = s.planner.score(&snap, &vec![Input::new(0.0, -0.03); n]).plan;
+    assert!(leaves(&drift) && problem.first_contact(&states(&drift)).is_some(), "the drift meets the walker");
+    // Speeding up along the drift clears the walker and leaves the road.
+    let faster = s.planner.score(&snap, &vec![Input::new(problem.vehicle.max_accel, -0.03); n]).plan;
+    assert!(leaves(&faster) && problem.first_contact(&states(&faster)).is_none());
+    let out = checked(&problem, drift, None);
+    assert!(!out.notes.iter().any(|n| n.contains("speeding up")), "{:?}", out.notes);
 }
