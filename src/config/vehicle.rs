@@ -21,11 +21,12 @@ pub struct VehicleParams {
     pub min_accel: f64,
     /// Highest acceleration [m/s^2]. Default 2.5.
     pub max_accel: f64,
-    /// Highest acceleration while a timed goal is out of reach at `max_accel` [m/s^2]: from a
+    /// Highest acceleration while a timed goal is out of reach at `max_accel` [m/s^2]: in a
     /// cycle where accelerating at `max_accel` until the goal window's end would still leave the
-    /// goal's centre ahead, the plan may accelerate up to this (see
-    /// [`crate::plan::speed::accel_bound`]). Default 6.0 (as hard as the hardest braking; a
-    /// strong car's full throttle); equal to `max_accel` turns it off.
+    /// goal's centre ahead, and accelerating at this along the route would reach the goal region
+    /// in time, the plan may accelerate up to this (see [`crate::plan::speed::accel_bound`]).
+    /// Default 6.0 (as hard as the hardest braking; a strong car's full throttle; on the corpus
+    /// DEU_A9-1_1 reaches its goal with it); equal to `max_accel` turns it off.
     pub goal_max_accel: f64,
     /// Bound on acceleration times speed [m^2/s^3]: the acceleration held over a step is at most
     /// this over the speed at the step's end (an engine's power per mass; see
