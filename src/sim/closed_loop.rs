@@ -10,11 +10,16 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use super::idm::{Mover, Traffic};
+
+/// An ego standing within this of where its road ends [m] (its footprint's front) has driven as
+/// far as the map goes: its run ends there.
+const ROAD_END_REACH: f64 = 2.0;
 use super::metrics::{self, agent_boxes, contact_with, ego_box};
 use super::trace::{StepLog, Trace};
 use crate::config::{Config, VehicleParams};
 use crate::error::InputError;
 use crate::field::Road;
+use crate::geometry::Vec2;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
 use crate::plan::{Perception, Plan, Planner, Snapshot};
 use crate::scene::{Agent, AgentClass, AgentState, Ego, Scenario, Track};
@@ -200,7 +205,11 @@ impl<'a> ClosedLoop<'a> {
         // trajectory has at least one transition (CommonRoad's feasibility check needs one, also
         // from a start inside the goal or at the scenario's last step).
         let first = self.trace.steps.is_empty();
-        let last = !first && (self.step >= self.n_steps || at_goal);
+        // Or once the ego stands where its road ends with no goal ahead: the map goes no further
+        // (a recording's edge), and the recorded traffic that drove on beyond it would only pass
+        // through a standing ego.
+        let at_road_end = self.at_road_end(c);
+        let last = !first && (self.step >= self.n_steps || at_goal || at_road_end);
         let mut log = StepLog {
             t,
             state,
@@ -217,6 +226,9 @@ impl<'a> ClosedLoop<'a> {
             since_plan: 0.0,
             compute_ms: 0.0,
         };
+        if last && at_road_end {
+            log.plan_notes.push("the ego stands where its road ends, with no goal ahead: the run ends".into());
+        }
         let due = self.current.as_ref().is_none_or(|cur| t - cur.t >= self.period - 1e-9);
         if !last && due {
             let mut agents = match &self.traffic {
@@ -298,6 +310,16 @@ impl<'a> ClosedLoop<'a> {
         }
         self.trace.agents.push(states);
         self.trace.steps.push(log);
+    }
+
+    /// Whether the ego, its footprint centre at `c`, stands within [`ROAD_END_REACH`] of where
+    /// its road ends (the route's profile ends with the road) and no goal lies ahead of it.
+    fn at_road_end(&self, c: Vec2) -> bool {
+        let profile = self.planner.profile();
+        let s = profile.project(c).s;
+        let past_goal = self.ego.goal_exit.or(self.ego.goal_station).is_none_or(|g| s > g);
+        let end = profile.reference.length() - 0.5 * self.ego.body.length - ROAD_END_REACH;
+        profile.road_ends && past_goal && self.x[V] < 0.1 && s >= end
     }
 
     /// Runs to the end and reports.

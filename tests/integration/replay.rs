@@ -542,3 +542,43 @@ time = [3.0, 4.0]
     let (no, top) = reached(&off);
     assert!(!no && top <= 2.5 + 1e-9, "{no} {top}");
 }
+
+#[test]
+fn a_run_ends_where_the_ego_stands_at_the_end_of_its_road() {
+    // A 120 m lane that ends (a recording's edge) and no goal: the ego stops at the lane's end
+    // and its run ends there, well before the scenario's 30 s.
+    let text = |goal: &str| {
+        format!(
+            r#"name = "edge"
+duration = 30.0
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [120.0, 0.0]]
+width = 3.5
+[ego]
+x = 10.0
+y = 0.0
+yaw = 0.0
+v = 10.0
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = 10.0
+{goal}
+"#
+        )
+    };
+    let sc = planner::io::scenario::parse("edge.toml", &text("")).unwrap_or_else(|e| panic!("{e}"));
+    let (_, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    let last = trace.steps.last().unwrap();
+    assert!(last.t < 20.0 && last.state.v < 0.1, "{} {}", last.t, last.state.v);
+    let front = last.state.pose.centre(&sc.ego.body).x + 0.5 * sc.ego.body.length;
+    assert!((114.0..=120.0).contains(&front), "{front}");
+    assert!(last.plan_notes.iter().any(|n| n.contains("road ends")), "{:?}", last.plan_notes);
+    // With a goal ahead (a stop in the lane's last metres, from 25 s) it waits there instead.
+    let ahead =
+        "[ego.goal]\npolygons = [[[110.0, -1.75], [119.0, -1.75], [119.0, 1.75], [110.0, 1.75]]]\ntime = [25.0, 30.0]";
+    let sc = planner::io::scenario::parse("edge.toml", &text(ahead)).unwrap_or_else(|e| panic!("{e}"));
+    let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
+    assert!(r.goal.is_some_and(|g| g.reached) && trace.steps.last().unwrap().t >= 25.0);
+}
