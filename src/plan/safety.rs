@@ -143,14 +143,14 @@ pub fn checked(problem: &Problem<'_>, mut plan: Plan, warm: Option<&[Input]>) ->
     let planned = rank(&xs, Some(hit));
     let mut best: Option<((usize, usize), String, Vec<Input>)> = None;
     for (name, us, in_corridor) in candidates {
-        if in_corridor && problem.corridor_excess(&us) > allowed() {
-            continue;
-        }
         let xs = problem.model.rollout(&problem.x0, &us, p.dt);
         let r = rank(&xs, problem.first_contact(&xs));
-        if best.as_ref().is_none_or(|b| r > b.0) {
-            best = Some((r, name, us));
+        // The corridor (the field's data along the rollout) is checked only for a candidate that
+        // would be taken.
+        if best.as_ref().is_some_and(|b| r <= b.0) || (in_corridor && problem.corridor_excess(&us) > allowed()) {
+            continue;
         }
+        best = Some((r, name, us));
         if r.0 == usize::MAX {
             break;
         }
