@@ -35,14 +35,18 @@ pub fn straightest(map: &Map, start: usize, length: f64) -> Vec<usize> {
     route
 }
 
+/// How far into its first goal lane on the route a lane goal's station lies [m] (at most half
+/// the lane).
+pub const LANE_GOAL_DEPTH: f64 = 5.0;
+
 /// Where along the reference a goal state is [m]: the projection of its shapes' centre, or, for
-/// a lane goal, of a point 5 m into the first goal lane on the route. None for a goal without a
-/// place or off the route.
+/// a lane goal, of a point [`LANE_GOAL_DEPTH`] into the first goal lane on the route. None for a
+/// goal without a place or off the route.
 pub fn goal_station(map: &Map, route: &[usize], reference: &Polyline, goal: &GoalState) -> Option<f64> {
     let target = if !goal.lanes.is_empty() {
         let i = route.iter().find(|i| goal.lanes.contains(i))?;
         let c = &map.lanes[*i].centerline;
-        c.point_at(5.0_f64.min(c.length() / 2.0))
+        c.point_at(LANE_GOAL_DEPTH.min(c.length() / 2.0))
     } else if !goal.shapes.is_empty() {
         goal.center()
     } else {

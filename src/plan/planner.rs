@@ -179,7 +179,7 @@ fn assemble<'a>(
             .filter(|g| !g.shapes.is_empty())
             .and_then(|g| g.time)
             .map(|[t0, t1]| [t0 - snap.t, t1 - snap.t]),
-        road_closed: profile.road_ends && ego.goal_exit.or(ego.goal_station).is_none_or(|g| station > g),
+        road_closed: profile.road_ends && !ego.goal_ahead(station),
         field_at_start: Default::default(),
         attainable_budget: Default::default(),
     }

@@ -4,7 +4,7 @@
 
 use super::profile::RouteProfile;
 use crate::config::VehicleParams;
-use crate::routing::goal_entry;
+use crate::routing::{goal_entry, LANE_GOAL_DEPTH};
 use crate::scene::Ego;
 
 /// Lowest speed target towards a goal [m/s].
@@ -100,8 +100,12 @@ fn goal_accel(ego: &Ego, veh: &VehicleParams, profile: &RouteProfile, t: f64, s:
     if left <= 0.0 || station <= s {
         return veh.max_accel;
     }
-    // A lane goal is entered where its lane starts, 5 m before its station.
-    let entry = if goal.lanes.is_empty() { goal_entry(&ego.reference, goal).unwrap_or(station) } else { station - 5.0 };
+    // A lane goal is entered where its lane starts, at most `LANE_GOAL_DEPTH` before its station.
+    let entry = if goal.lanes.is_empty() {
+        goal_entry(&ego.reference, goal).unwrap_or(station)
+    } else {
+        station - LANE_GOAL_DEPTH
+    };
     let comfortable = s + v.max(0.0) * left + 0.5 * veh.max_accel * left * left;
     if comfortable < station && reach(veh, profile, s, v, left, veh.goal_max_accel) >= entry.min(station) {
         veh.goal_max_accel

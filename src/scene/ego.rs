@@ -105,6 +105,12 @@ impl Ego {
         self.goal.as_ref().and_then(|g| g.states.get(self.goal_target))
     }
 
+    /// Whether a goal with a place lies ahead of station `s` of the reference: its region's exit
+    /// (else its station) is beyond `s`.
+    pub fn goal_ahead(&self, s: f64) -> bool {
+        self.goal_exit.or(self.goal_station).is_some_and(|g| s <= g)
+    }
+
     /// The speed limit in force at station `s` of the reference (None: none set there).
     pub fn speed_limit_at(&self, s: f64) -> Option<f64> {
         limit_at(&self.speed_limits, s)

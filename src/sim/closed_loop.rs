@@ -10,10 +10,6 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use super::idm::{Mover, Traffic};
-
-/// An ego standing within this of where its road ends [m] (its footprint's front) has driven as
-/// far as the map goes: its run ends there.
-const ROAD_END_REACH: f64 = 2.0;
 use super::metrics::{self, agent_boxes, contact_with, ego_box};
 use super::trace::{StepLog, Trace};
 use crate::config::{Config, VehicleParams};
@@ -23,6 +19,10 @@ use crate::geometry::Vec2;
 use crate::plan::model::{to_state, vehicle_state, Bicycle, Input, State, STEER, V, YAW};
 use crate::plan::{Perception, Plan, Planner, Snapshot};
 use crate::scene::{Agent, AgentClass, AgentState, Ego, Scenario, Track};
+
+/// An ego standing within this of where its road ends [m] (its footprint's front) has driven as
+/// far as the map goes: its run ends there.
+const ROAD_END_REACH: f64 = 2.0;
 
 /// How to replay.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -316,10 +316,12 @@ impl<'a> ClosedLoop<'a> {
     /// its road ends (the route's profile ends with the road) and no goal lies ahead of it.
     fn at_road_end(&self, c: Vec2) -> bool {
         let profile = self.planner.profile();
+        if !profile.road_ends || self.x[V] >= 0.1 {
+            return false;
+        }
         let s = profile.project(c).s;
-        let past_goal = self.ego.goal_exit.or(self.ego.goal_station).is_none_or(|g| s > g);
         let end = profile.reference.length() - 0.5 * self.ego.body.length - ROAD_END_REACH;
-        profile.road_ends && past_goal && self.x[V] < 0.1 && s >= end
+        !self.ego.goal_ahead(s) && s >= end
     }
 
     /// Runs to the end and reports.

@@ -408,27 +408,11 @@ fn a_road_ending_past_the_goal_binds_only_once_no_goal_lies_ahead() {
     // to a stop, the corridor closes) only once the ego is past the goal.
     use planner::plan::model::Input;
     use planner::plan::{Perception, Planner, Snapshot};
-    let text = r#"name = "edge"
-duration = 12.0
-[[map.lanes]]
-id = "a"
-centerline = [[0.0, 0.0], [135.0, 0.0]]
-width = 3.5
-[ego]
-x = 5.0
-y = 0.0
-yaw = 0.0
-v = 12.0
-length = 4.5
-width = 1.8
-wheelbase = 2.7
-desired_speed = 12.0
-[ego.goal]
+    let goal = "[ego.goal]
 polygons = [[[100.0, -1.75], [110.0, -1.75], [110.0, 1.75], [100.0, 1.75]]]
 time = [7.0, 10.0]
-speed = [10.0, 14.0]
-"#;
-    let sc = planner::io::scenario::parse("edge.toml", text).unwrap_or_else(|e| panic!("{e}"));
+speed = [10.0, 14.0]";
+    let sc = one_lane(12.0, 135.0, 5.0, 12.0, goal);
     let cfg = Config::default();
     let perception = Perception::observe(&sc, &sc.agents, 0.0, &cfg, None);
     let planner = Planner::new(&sc.ego, &sc.map, &cfg);
@@ -495,26 +479,10 @@ fn a_timed_goal_out_of_comfortable_reach_is_reached_with_the_goal_acceleration()
     // falls back once it is not; the vehicle's power (`max_accel_power`) bounds it above 14 m/s.
     use planner::plan::model::Input;
     use planner::plan::{Perception, Planner, Snapshot};
-    let text = r#"name = "late"
-duration = 6.0
-[[map.lanes]]
-id = "a"
-centerline = [[0.0, 0.0], [300.0, 0.0]]
-width = 3.5
-[ego]
-x = 10.0
-y = 0.0
-yaw = 0.0
-v = 5.0
-length = 4.5
-width = 1.8
-wheelbase = 2.7
-desired_speed = 5.0
-[ego.goal]
+    let goal = "[ego.goal]
 polygons = [[[65.0, -1.75], [75.0, -1.75], [75.0, 1.75], [65.0, 1.75]]]
-time = [3.0, 4.0]
-"#;
-    let sc = planner::io::scenario::parse("late.toml", text).unwrap_or_else(|e| panic!("{e}"));
+time = [3.0, 4.0]";
+    let sc = one_lane(6.0, 300.0, 10.0, 5.0, goal);
     let cfg = Config::default();
     let perception = Perception::observe(&sc, &sc.agents, 0.0, &cfg, None);
     let planner = Planner::new(&sc.ego, &sc.map, &cfg);
@@ -547,28 +515,7 @@ time = [3.0, 4.0]
 fn a_run_ends_where_the_ego_stands_at_the_end_of_its_road() {
     // A 120 m lane that ends (a recording's edge) and no goal: the ego stops at the lane's end
     // and its run ends there, well before the scenario's 30 s.
-    let text = |goal: &str| {
-        format!(
-            r#"name = "edge"
-duration = 30.0
-[[map.lanes]]
-id = "a"
-centerline = [[0.0, 0.0], [120.0, 0.0]]
-width = 3.5
-[ego]
-x = 10.0
-y = 0.0
-yaw = 0.0
-v = 10.0
-length = 4.5
-width = 1.8
-wheelbase = 2.7
-desired_speed = 10.0
-{goal}
-"#
-        )
-    };
-    let sc = planner::io::scenario::parse("edge.toml", &text("")).unwrap_or_else(|e| panic!("{e}"));
+    let sc = one_lane(30.0, 120.0, 10.0, 10.0, "");
     let (_, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     let last = trace.steps.last().unwrap();
     assert!(last.t < 20.0 && last.state.v < 0.1, "{} {}", last.t, last.state.v);
@@ -578,7 +525,33 @@ desired_speed = 10.0
     // With a goal ahead (a stop in the lane's last metres, from 25 s) it waits there instead.
     let ahead =
         "[ego.goal]\npolygons = [[[110.0, -1.75], [119.0, -1.75], [119.0, 1.75], [110.0, 1.75]]]\ntime = [25.0, 30.0]";
-    let sc = planner::io::scenario::parse("edge.toml", &text(ahead)).unwrap_or_else(|e| panic!("{e}"));
+    let sc = one_lane(30.0, 120.0, 10.0, 10.0, ahead);
     let (r, trace) = replay(&sc, &Config::default(), &ReplayOptions::default(), "t").unwrap();
     assert!(r.goal.is_some_and(|g| g.reached) && trace.steps.last().unwrap().t >= 25.0);
+}
+
+/// A scenario on one straight lane from x = 0 to `length`, without agents: the ego (4.5 x 1.8 m)
+/// at `x` on its centre at speed `v`, which is also its desired speed, then `goal` (TOML, may
+/// be empty).
+fn one_lane(duration: f64, length: f64, x: f64, v: f64, goal: &str) -> planner::scene::Scenario {
+    let text = format!(
+        r#"name = "lane"
+duration = {duration:?}
+[[map.lanes]]
+id = "a"
+centerline = [[0.0, 0.0], [{length:?}, 0.0]]
+width = 3.5
+[ego]
+x = {x:?}
+y = 0.0
+yaw = 0.0
+v = {v:?}
+length = 4.5
+width = 1.8
+wheelbase = 2.7
+desired_speed = {v:?}
+{goal}
+"#
+    );
+    planner::io::scenario::parse("lane.toml", &text).unwrap_or_else(|e| panic!("{e}"))
 }
