@@ -19,11 +19,18 @@ const APPROACH_MAX: f64 = 60.0;
 /// Headings are aimed at within this much of the reference's [rad].
 const MAX_TURN: f64 = 0.35;
 /// A goal farther off the reference than this [m] is the route's to reach (a lane change), not
-/// a bend's.
-const MAX_OFFSET: f64 = 3.5;
+/// a bend's. A lane and a half: a bend reaches into the lane beside the route, which the route
+/// cannot change into when it runs the other way (an overtaking ego's goal in the oncoming lane).
+const MAX_OFFSET: f64 = 5.5;
 /// Offsets and turns below these are not worth a bend [m, rad].
 const MIN_OFFSET: f64 = 0.05;
 const MIN_TURN: f64 = 0.01;
+/// An ego starting off the reference on the goal's side holds that side for a goal at most
+/// this far ahead [m] (farther, the reference is followed first).
+const HOLD_MAX: f64 = 2.0 * APPROACH_MAX;
+/// ... and only when it starts at least this far off it [m]: half a 3.5 m lane, outside the
+/// reference's lane. Nearer, it is in that lane and follows the lane's centre.
+const HOLD_MIN: f64 = 1.75;
 /// Spacing of the bent section's points [m].
 const STEP: f64 = 1.0;
 
@@ -74,19 +81,33 @@ pub fn placement(reference: &Polyline, goal: &GoalState) -> Option<Placement> {
 /// goal lies too close ahead to bend towards.
 pub fn through_goal(reference: &Polyline, goal: Option<&GoalState>, start: Vec2, speed: f64) -> Polyline {
     let Some(place) = goal.and_then(|g| placement(reference, g)) else { return reference.clone() };
-    let s0 = reference.project(start).s;
-    let approach = (APPROACH_TIME * speed).clamp(APPROACH_MIN, APPROACH_MAX).min(place.station - s0);
+    let at = reference.project(start);
+    let s0 = at.s;
+    let mut approach = (APPROACH_TIME * speed).clamp(APPROACH_MIN, APPROACH_MAX).min(place.station - s0);
     if approach < STEP * 3.0 {
         return reference.clone();
     }
+    // An ego that starts off the reference on the goal's side (in the lane next to the route
+    // that holds the goal, say) keeps to that side from where it is, rather than returning to
+    // the reference and leaving it again.
+    let from = if at.d * place.offset > 0.0 && at.d.abs() >= HOLD_MIN && place.station - s0 <= HOLD_MAX {
+        approach = place.station - s0;
+        at.d
+    } else {
+        0.0
+    };
     let (sa, sg) = (place.station - approach, place.station);
-    let sb = (sg + approach).min(reference.length());
+    let sb = (sg + approach.min(APPROACH_MAX)).min(reference.length());
     let slope = place.turn.tan();
-    // Cubic Hermite offsets: 0 -> offset (slope 0 -> tan turn) on [sa, sg], back to 0 on [sg, sb].
+    // Cubic Hermite offsets: from -> offset (slope 0 -> tan turn) on [sa, sg], back to 0 on [sg, sb].
     let e = |s: f64| -> f64 {
-        if s <= sg {
+        if s <= sa {
+            from
+        } else if s <= sg {
             let t = (s - sa) / (sg - sa);
-            (3.0 * t * t - 2.0 * t * t * t) * place.offset + (t * t * t - t * t) * (sg - sa) * slope
+            (2.0 * t * t * t - 3.0 * t * t + 1.0) * from
+                + (3.0 * t * t - 2.0 * t * t * t) * place.offset
+                + (t * t * t - t * t) * (sg - sa) * slope
         } else {
             let t = (s - sg) / (sb - sg);
             (2.0 * t * t * t - 3.0 * t * t + 1.0) * place.offset + (t * t * t - 2.0 * t * t + t) * (sb - sg) * slope
@@ -95,9 +116,11 @@ pub fn through_goal(reference: &Polyline, goal: Option<&GoalState>, start: Vec2,
     let shifted = |s: f64| reference.point_at(s) + left_normal(reference.tangent_at(s)) * e(s);
     let mut points: Vec<Vec2> = Vec::new();
     let stations = reference.stations();
-    points.extend(reference.points().iter().zip(stations).filter(|(_, &s)| s < sa).map(|(p, _)| *p));
-    let n = ((sb - sa) / STEP).ceil().max(1.0) as usize;
-    points.extend((0..=n).map(|k| shifted(sa + (sb - sa) * k as f64 / n as f64)));
+    // A held side is held behind the ego too, so it projects onto a straight stretch.
+    let lead = if from == 0.0 { sa } else { (sa - APPROACH_MIN).max(0.0) };
+    points.extend(reference.points().iter().zip(stations).filter(|(_, &s)| s < lead).map(|(p, _)| *p));
+    let n = ((sb - lead) / STEP).ceil().max(1.0) as usize;
+    points.extend((0..=n).map(|k| shifted(lead + (sb - lead) * k as f64 / n as f64)));
     points.extend(reference.points().iter().zip(stations).filter(|(_, &s)| s > sb).map(|(p, _)| *p));
     Polyline::new(points).unwrap_or_else(|| reference.clone())
 }
@@ -135,5 +158,33 @@ mod tests {
         let wide = GoalState { shapes: vec![boxed(v2(100.0, 0.0), 0.0, 10.0, 7.0)], yaw: None, ..goal.clone() };
         assert_eq!(placement(&reference, &wide), None);
         assert_eq!(through_goal(&reference, Some(&wide), v2(0.0, 0.0), 10.0), reference);
+    }
+
+    #[test]
+    fn an_ego_starting_on_the_goals_side_holds_it_from_where_it_is() {
+        let reference = Polyline::new([v2(0.0, 0.0), v2(300.0, 0.0)]).unwrap();
+        // A box 4 m left of the reference (the lane beside it) 90 m ahead; the ego starts 3.7 m left.
+        let goal = GoalState {
+            shapes: vec![boxed(v2(100.0, 4.0), 0.0, 20.0, 2.2)],
+            lanes: vec![],
+            time: None,
+            speed: None,
+            yaw: None,
+        };
+        let bent = through_goal(&reference, Some(&goal), v2(10.0, 3.7), 20.0);
+        for x in [10.0, 40.0, 70.0, 100.0] {
+            let d = bent.project(v2(x, 0.0)).d;
+            assert!(d < -3.6 && d > -4.05, "at x = {x} the reference is {} m left", -d);
+        }
+        // Behind the ego it is held too (no kink to project onto); back on the lane after the goal.
+        assert!((bent.project(v2(0.0, 0.0)).d + 3.7).abs() < 1e-6);
+        assert!(bent.project(v2(200.0, 0.0)).d.abs() < 1e-9);
+        // An ego on the other side returns to the reference first, as before.
+        let from_right = through_goal(&reference, Some(&goal), v2(10.0, -1.0), 20.0);
+        assert!(from_right.project(v2(30.0, 0.0)).d.abs() < 1e-9);
+        assert!((from_right.project(v2(100.0, 0.0)).d + 4.0).abs() < 0.05);
+        // So does an ego in the reference's own lane, off its centre on the goal's side.
+        let in_lane = through_goal(&reference, Some(&goal), v2(10.0, 0.5), 20.0);
+        assert!(in_lane.project(v2(30.0, 0.0)).d.abs() < 1e-9);
     }
 }

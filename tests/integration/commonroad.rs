@@ -539,3 +539,32 @@ fn a_reacting_occupancy_set_agent_is_predicted_like_any_other() {
     assert_ne!(p.source, "occupancy_set");
     assert!(p.modes.iter().all(|m| m.points.len() > 10), "predicted over the horizon");
 }
+
+#[test]
+fn an_ego_starting_in_the_oncoming_lane_is_routed_along_its_own_direction_and_keeps_to_its_goals_side() {
+    // C-DEU_B471-1_5: ego 801 starts in lanelet 38811, which runs against its heading, beside
+    // 38807, which runs with it; its goal box lies further along 38811, 4.1 m left of 38807's
+    // centre. It is routed along 38807 (before: along 38811, against its heading, and it wove
+    // between the lanes and missed its box by 1.6 m) and holds the left side it starts on.
+    let (f, s, notes) = corpus("C-DEU_B471-1_5_T-1");
+    let other = s.others.iter().find(|o| o.planning_problem_id == 801).unwrap();
+    let lanes: Vec<&str> = other.ego.route.iter().map(|&i| s.map.lanes[i].id.as_str()).collect();
+    assert_eq!(lanes, ["38807"]);
+    assert!(
+        notes.iter().any(|n| n.contains("801") && n.contains("routed from the nearest aligned with it, 38807")),
+        "{notes:?}"
+    );
+    let runs = planner::sim::replay_all(&s, &Config::default(), &ReplayOptions::default(), &path_str(&f)).unwrap();
+    for (report, _) in &runs {
+        assert!(report.goal.as_ref().is_some_and(|g| g.reached), "{}: {:?}", report.scenario, report.goal);
+        assert!(report.collision.is_none(), "{:?}", report.collision);
+    }
+    // Ego 801 keeps to the left lane, within the comfortable lateral acceleration.
+    let (r801, t801) = &runs[1];
+    assert!(r801.comfort.lateral_accel.max_abs < 2.5, "{:?}", r801.comfort.lateral_accel);
+    let lane_38811 = s.map.lanes.iter().find(|l| l.id == "38811").unwrap();
+    for (step, c) in t801.steps.iter().zip(t801.centres()) {
+        let d = (lane_38811.centerline.project(c).foot - c).norm();
+        assert!(d < lane_38811.width / 2.0, "at {} s {d:.2} m off 38811's centre", step.t);
+    }
+}

@@ -265,15 +265,26 @@ fn ego(
     // the goal is the start lane.
     let mut candidates = map.matching_lanes(pos, raw.yaw);
     if candidates.is_empty() {
-        // Off every lanelet or across it: the nearest lanelet whatever its heading.
-        let nearest = (0..map.lanes.len())
-            .min_by(|&a, &b| {
-                let d = |i: usize| (map.lanes[i].centerline.project(pos).foot - pos).norm();
-                d(a).total_cmp(&d(b)).then(a.cmp(&b))
-            })
-            .ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?;
+        // Off every lanelet or across it (in an oncoming lane, say): the nearest lanelet aligned
+        // with the heading within a lane and a half (the neighbour of an oncoming lane), else
+        // the nearest whatever its heading.
+        let dist = |i: usize| (map.lanes[i].centerline.project(pos).foot - pos).norm();
+        let aligned = |i: usize| {
+            let l = &map.lanes[i];
+            let dyaw = wrap_angle(l.centerline.heading_at(l.centerline.project(pos).s) - raw.yaw).abs();
+            dyaw < 1.0 && dist(i) <= 1.5 * l.width
+        };
+        let nearest_of =
+            |lanes: &mut dyn Iterator<Item = usize>| lanes.min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)));
+        let (nearest, which) = match nearest_of(&mut (0..map.lanes.len()).filter(|&i| aligned(i))) {
+            Some(i) => (i, "the nearest aligned with it"),
+            None => (
+                nearest_of(&mut (0..map.lanes.len())).ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?,
+                "the nearest",
+            ),
+        };
         notes.push(format!(
-            "{tag}: the initial state is on no lanelet aligned with its heading; routed from the nearest, {}",
+            "{tag}: the initial state is on no lanelet aligned with its heading; routed from {which}, {}",
             map.lanes[nearest].id
         ));
         candidates.push(nearest);
