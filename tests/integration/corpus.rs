@@ -119,16 +119,14 @@ fn a_stratified_corpus_subset_runs_and_passes_the_reference_checks() {
             failed.push(format!("{}: {checks}", r["scenario"]));
         }
     }
-    // The measured floor: 25 of 28 accepted by the checker since the keep-out holds each agent's
-    // likely paths at its own speed only (`plan.collision_min_probability` 0.3; on the whole
-    // corpus the checker accepts 109 of 126 instead of 107). Here CHN_Sha-4_5 passed with it,
-    // C-DEU_B471-1_5 (a static obstacle across the lane that the ego no longer swerves around)
-    // and USA_Lanker-1_18 (off the road turning into its goal at 12 m/s) failed, and
-    // C-DEU_AachenBendplatz-1_141760 still fails (see the README). Before: 26 of 28 from
-    // 5576bb2, 24 when the corridor first held the corners, 22 before that. A change that loses
-    // one more fails here.
+    // The measured floor: 27 of 28 accepted by the checker since an ego starting in the oncoming
+    // lane is routed along its own direction (C-DEU_B471-1_5 passes; USA_Lanker-1_18 passes
+    // again, see the README's corpus section). C-DEU_AachenBendplatz-1_141760 still fails (hit by
+    // 10126 following its recording). Before: 25 of 28 when the keep-out held each
+    // agent's likely paths at its own speed only, 26 from 5576bb2, 24 when the corridor first
+    // held the corners, 22 before that. A change that loses one more fails here.
     assert!(
-        failed.len() <= 3,
+        failed.len() <= 1,
         "{} of {} rejected by the reference checker:\n{}",
         failed.len(),
         rows.len(),
