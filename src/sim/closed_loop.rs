@@ -297,9 +297,9 @@ impl<'a> ClosedLoop<'a> {
                 let mut others: Vec<Option<Mover>> = states
                     .iter()
                     .zip(&scenario.agents)
-                    .map(|(s, a)| s.map(|s| (s.pos, s.v, s.yaw, a.length)))
+                    .map(|(s, a)| s.map(|s| (s.pos, s.v, s.yaw, a.length, a.width)))
                     .collect();
-                others.push(Some((c, self.x[V], self.x[YAW], self.ego.body.length)));
+                others.push(Some((c, self.x[V], self.x[YAW], self.ego.body.length, self.ego.body.width)));
                 tr.advance(&scenario.agents, &others, dt);
             }
             self.x = integrate(&self.model, &self.x, &u, dt);

@@ -2,7 +2,7 @@
 //! from where they start) under the Intelligent Driver Model, reacting to the ego and to each
 //! other; VRUs and agents off the map follow their logs.
 
-use crate::geometry::{heading, Polyline};
+use crate::geometry::{box_corners, heading, Polyline};
 use crate::scene::{Agent, AgentState, Map};
 
 /// IDM constants (Treiber et al.): acceleration, comfortable braking, time headway, jam gap.
@@ -10,11 +10,14 @@ const A_MAX: f64 = 1.5;
 const B_COMF: f64 = 2.0;
 const HEADWAY: f64 = 1.5;
 const GAP0: f64 = 2.0;
-/// Agents and the ego within this lateral distance of a path count as on it [m].
-const LANE_HALF_WIDTH: f64 = 1.8;
+/// A road user whose box comes within this much of a driver's own half width beside its path is
+/// in its way [m]: the box, not its centre, so that a car merging or crossing at an angle is seen
+/// as soon as its nose enters the lane, and a car in the next lane is not.
+const LATERAL_MARGIN: f64 = 0.3;
 
-/// A road user as the drivers see it: position, speed along its heading, heading, length.
-pub type Mover = (crate::geometry::Vec2, f64, f64, f64);
+/// A road user as the drivers see it: its box's centre, speed along its heading, heading,
+/// length and width.
+pub type Mover = (crate::geometry::Vec2, f64, f64, f64, f64);
 
 /// One reactive agent.
 #[derive(Debug, Clone)]
@@ -31,6 +34,25 @@ pub struct Traffic {
     drivers: Vec<Option<Driver>>,
     /// Simulated history of every agent (states so far).
     pub history: Vec<Vec<AgentState>>,
+}
+
+/// The gap [m] from a driver at station `s` of `path` (its box `length` x `width`) to a road
+/// user `m` ahead whose box reaches into its way, with that user's speed along the path; None when
+/// `m` is behind, beyond 150 m or beside the way.
+fn in_the_way(path: &Polyline, s: f64, length: f64, width: f64, m: Mover) -> Option<(f64, f64)> {
+    let (p, v, yaw, len, w) = m;
+    let centre = path.project(p);
+    if centre.s - s <= 0.0 || centre.s - s >= 150.0 {
+        return None;
+    }
+    // The box's extent along and across the path, from its corners.
+    let (mut s_min, mut d_min, mut d_max) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for c in box_corners(p, yaw, len, w) {
+        let q = path.project(c);
+        (s_min, d_min, d_max) = (s_min.min(q.s), d_min.min(q.d), d_max.max(q.d));
+    }
+    let reach = width / 2.0 + LATERAL_MARGIN;
+    (d_min < reach && d_max > -reach).then(|| (s_min - s - length / 2.0, v * (yaw - path.heading_at(centre.s)).cos()))
 }
 
 impl Traffic {
@@ -75,8 +97,8 @@ impl Traffic {
     }
 
     /// Advances the IDM drivers by `dt`, given everyone's current boxes (the agents by index, None
-    /// when absent, then the ego and any other road users): (position, speed along heading,
-    /// heading, length).
+    /// when absent, then the ego and any other road users): (box centre, speed along heading,
+    /// heading, length, width).
     pub fn advance(&mut self, agents: &[Agent], others: &[Option<Mover>], dt: f64) {
         let n = self.drivers.len();
         let mut acc = vec![0.0; n];
@@ -85,17 +107,13 @@ impl Traffic {
             let mut gap = f64::INFINITY;
             let mut v_lead = d.v;
             for (j, other) in others.iter().enumerate() {
-                let Some((p, v, yaw, len)) = *other else { continue };
+                let Some(m) = *other else { continue };
                 if j == i {
                     continue;
                 }
-                let pr = d.path.project(p);
-                let ds = pr.s - d.s;
-                if pr.d.abs() < LANE_HALF_WIDTH && ds > 0.0 && ds < 150.0 {
-                    let g = ds - (agents[i].length + len) / 2.0;
+                if let Some((g, v)) = in_the_way(&d.path, d.s, agents[i].length, agents[i].width, m) {
                     if g < gap {
-                        gap = g;
-                        v_lead = v * (yaw - d.path.heading_at(pr.s)).cos();
+                        (gap, v_lead) = (g, v);
                     }
                 }
             }
@@ -142,5 +160,30 @@ impl Traffic {
                 a
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::v2;
+
+    #[test]
+    fn a_box_in_the_way_is_seen_by_its_corners_not_its_centre() {
+        let path = Polyline::new([v2(0.0, 0.0), v2(200.0, 0.0)]).unwrap();
+        let (length, width) = (4.5, 1.8);
+        // Merging at 0.5 rad with its centre 2.2 m beside the path: its nose is in the lane; the
+        // gap runs to the box's nearest extent along the path.
+        let merging = (v2(30.0, 2.2), 8.0, -0.5, 4.5, 1.8);
+        let (gap, v) = in_the_way(&path, 10.0, length, width, merging).unwrap();
+        let near_s = 30.0 - 2.25 * 0.5f64.cos() - 0.9 * 0.5f64.sin();
+        assert!((gap - (near_s - 10.0 - 2.25)).abs() < 0.3, "gap {gap}");
+        assert!((v - 8.0 * 0.5f64.cos()).abs() < 1e-9);
+        // A car in the next lane, 3.5 m beside the path, is not in the way; nor one behind.
+        assert!(in_the_way(&path, 10.0, length, width, (v2(30.0, 3.5), 8.0, 0.0, 4.5, 1.8)).is_none());
+        assert!(in_the_way(&path, 10.0, length, width, (v2(5.0, 0.0), 8.0, 0.0, 4.5, 1.8)).is_none());
+        // One ahead in the lane: the gap between the boxes.
+        let (gap, _) = in_the_way(&path, 10.0, length, width, (v2(30.0, 0.3), 5.0, 0.0, 4.0, 1.8)).unwrap();
+        assert!((gap - (30.0 - 2.0 - 10.0 - 2.25)).abs() < 1e-9, "gap {gap}");
     }
 }

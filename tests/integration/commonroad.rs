@@ -541,6 +541,19 @@ fn a_reacting_occupancy_set_agent_is_predicted_like_any_other() {
 }
 
 #[test]
+fn reacting_traffic_sees_an_ego_merging_at_an_angle_by_its_box() {
+    // USA_Peach-3_1: the ego merges from a side street into a dense stream. Reacting drivers that
+    // looked for the ego's centre on their lane drove into its side (415 at 2.6 s); they see its
+    // box as soon as its nose enters the lane and brake for it.
+    let (f, s, _) = corpus("USA_Peach-3_1_T-1");
+    let opts = ReplayOptions { reactive: true, ..ReplayOptions::default() };
+    let runs = planner::sim::replay_all(&s, &Config::default(), &opts, &path_str(&f)).unwrap();
+    for (report, _) in &runs {
+        assert!(report.collision.is_none(), "{}: {:?}", report.scenario, report.collision);
+    }
+}
+
+#[test]
 fn an_ego_starting_in_the_oncoming_lane_is_routed_along_its_own_direction_and_keeps_to_its_goals_side() {
     // C-DEU_B471-1_5: ego 801 starts in lanelet 38811, which runs against its heading, beside
     // 38807, which runs with it; its goal box lies further along 38811, 4.1 m left of 38807's
