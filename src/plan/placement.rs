@@ -90,12 +90,11 @@ pub fn through_goal(reference: &Polyline, goal: Option<&GoalState>, start: Vec2,
     // An ego that starts off the reference on the goal's side (in the lane next to the route
     // that holds the goal, say) keeps to that side from where it is, rather than returning to
     // the reference and leaving it again.
-    let from = if at.d * place.offset > 0.0 && at.d.abs() >= HOLD_MIN && place.station - s0 <= HOLD_MAX {
+    let held = at.d * place.offset > 0.0 && at.d.abs() >= HOLD_MIN && place.station - s0 <= HOLD_MAX;
+    let from = if held { at.d } else { 0.0 };
+    if held {
         approach = place.station - s0;
-        at.d
-    } else {
-        0.0
-    };
+    }
     let (sa, sg) = (place.station - approach, place.station);
     let sb = (sg + approach.min(APPROACH_MAX)).min(reference.length());
     let slope = place.turn.tan();
@@ -117,7 +116,7 @@ pub fn through_goal(reference: &Polyline, goal: Option<&GoalState>, start: Vec2,
     let mut points: Vec<Vec2> = Vec::new();
     let stations = reference.stations();
     // A held side is held behind the ego too, so it projects onto a straight stretch.
-    let lead = if from == 0.0 { sa } else { (sa - APPROACH_MIN).max(0.0) };
+    let lead = if held { (sa - APPROACH_MIN).max(0.0) } else { sa };
     points.extend(reference.points().iter().zip(stations).filter(|(_, &s)| s < lead).map(|(p, _)| *p));
     let n = ((sb - lead) / STEP).ceil().max(1.0) as usize;
     points.extend((0..=n).map(|k| shifted(lead + (sb - lead) * k as f64 / n as f64)));
@@ -134,17 +133,16 @@ mod tests {
         GoalShape::Polygon(Polygon::new(crate::geometry::box_corners(c, yaw, length, width).to_vec()))
     }
 
+    /// A goal of one shape, with a heading window and no time or speed.
+    fn goal_of(shape: GoalShape, yaw: Option<[f64; 2]>) -> GoalState {
+        GoalState { shapes: vec![shape], lanes: vec![], time: None, speed: None, yaw }
+    }
+
     #[test]
     fn the_bent_reference_passes_through_a_small_goal_box_with_its_heading() {
         let reference = Polyline::new([v2(0.0, 0.0), v2(200.0, 0.0)]).unwrap();
         // A 2.4 x 1.8 m box 1.3 m left of the lane centre, turned 0.1 rad, heading window around it.
-        let goal = GoalState {
-            shapes: vec![boxed(v2(100.0, 1.3), 0.1, 2.4, 1.8)],
-            lanes: vec![],
-            time: None,
-            speed: None,
-            yaw: Some([0.0, 0.2]),
-        };
+        let goal = goal_of(boxed(v2(100.0, 1.3), 0.1, 2.4, 1.8), Some([0.0, 0.2]));
         let p = placement(&reference, &goal).expect("the lane centre misses the box");
         assert!((p.offset - 1.3).abs() < 1e-9 && (p.turn - 0.1).abs() < 1e-9 && (p.station - 100.0).abs() < 1e-9);
         let bent = through_goal(&reference, Some(&goal), v2(0.0, 0.0), 10.0);
@@ -164,13 +162,7 @@ mod tests {
     fn an_ego_starting_on_the_goals_side_holds_it_from_where_it_is() {
         let reference = Polyline::new([v2(0.0, 0.0), v2(300.0, 0.0)]).unwrap();
         // A box 4 m left of the reference (the lane beside it) 90 m ahead; the ego starts 3.7 m left.
-        let goal = GoalState {
-            shapes: vec![boxed(v2(100.0, 4.0), 0.0, 20.0, 2.2)],
-            lanes: vec![],
-            time: None,
-            speed: None,
-            yaw: None,
-        };
+        let goal = goal_of(boxed(v2(100.0, 4.0), 0.0, 20.0, 2.2), None);
         let bent = through_goal(&reference, Some(&goal), v2(10.0, 3.7), 20.0);
         for x in [10.0, 40.0, 70.0, 100.0] {
             let d = bent.project(v2(x, 0.0)).d;

@@ -268,20 +268,24 @@ fn ego(
         // Off every lanelet or across it (in an oncoming lane, say): the nearest lanelet aligned
         // with the heading within a lane and a half (the neighbour of an oncoming lane), else
         // the nearest whatever its heading.
-        let dist = |i: usize| (map.lanes[i].centerline.project(pos).foot - pos).norm();
-        let aligned = |i: usize| {
-            let l = &map.lanes[i];
-            let dyaw = wrap_angle(l.centerline.heading_at(l.centerline.project(pos).s) - raw.yaw).abs();
-            dyaw < 1.0 && dist(i) <= 1.5 * l.width
+        // One projection per lanelet: its distance, and whether it is aligned within reach.
+        let near: Vec<(f64, bool)> = map
+            .lanes
+            .iter()
+            .map(|l| {
+                let pr = l.centerline.project(pos);
+                let dist = (pr.foot - pos).norm();
+                (dist, wrap_angle(l.centerline.heading_at(pr.s) - raw.yaw).abs() < 1.0 && dist <= 1.5 * l.width)
+            })
+            .collect();
+        let nearest_of = |aligned_only: bool| {
+            (0..near.len())
+                .filter(|&i| near[i].1 || !aligned_only)
+                .min_by(|&a, &b| near[a].0.total_cmp(&near[b].0).then(a.cmp(&b)))
         };
-        let nearest_of =
-            |lanes: &mut dyn Iterator<Item = usize>| lanes.min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)));
-        let (nearest, which) = match nearest_of(&mut (0..map.lanes.len()).filter(|&i| aligned(i))) {
+        let (nearest, which) = match nearest_of(true) {
             Some(i) => (i, "the nearest aligned with it"),
-            None => (
-                nearest_of(&mut (0..map.lanes.len())).ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?,
-                "the nearest",
-            ),
+            None => (nearest_of(false).ok_or_else(|| x.err(root, "expected at least one <lanelet>"))?, "the nearest"),
         };
         notes.push(format!(
             "{tag}: the initial state is on no lanelet aligned with its heading; routed from {which}, {}",
