@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use planner::sim::metrics::percentiles;
+use planner::sim::metrics::{percentiles, CollisionKind};
 use planner::sim::{Report, Timing};
 use planner::InputError;
 
@@ -30,6 +30,12 @@ pub struct Row {
     pub goals_reached: usize,
     /// The first collision of any ego: "AGENT at T s, KIND" (who drove into whom).
     pub collision: Option<String>,
+    /// Egos that collided, and those of them that drove into an agent (a later ego's collision is
+    /// not in `collision` when an earlier one collided first).
+    #[serde(default)]
+    pub egos_collided: usize,
+    #[serde(default)]
+    pub egos_into_agent: usize,
     /// The smallest distance to an agent [m] (None: no agent ever present).
     pub min_distance: Option<f64>,
     /// The largest off-road time of an ego [s].
@@ -64,6 +70,11 @@ impl Row {
             goals: reports.iter().filter(|r| r.goal.is_some()).count(),
             goals_reached: reports.iter().filter(|r| r.goal.as_ref().is_some_and(|g| g.reached)).count(),
             collision: first_collision.map(|c| format!("{} at {:.1} s, {}", c.agent, c.t, c.kind.text())),
+            egos_collided: reports.iter().filter(|r| r.collision.is_some()).count(),
+            egos_into_agent: reports
+                .iter()
+                .filter(|r| r.collision.as_ref().is_some_and(|c| c.kind == CollisionKind::EgoIntoAgent))
+                .count(),
             min_distance: Some(reports.iter().map(|r| r.min_distance.value).fold(f64::INFINITY, f64::min))
                 .filter(|d| d.is_finite()),
             offroad_time: reports.iter().map(|r| r.offroad_time).fold(0.0, f64::max),
@@ -88,6 +99,8 @@ impl Row {
             goals: 0,
             goals_reached: 0,
             collision: None,
+            egos_collided: 0,
+            egos_into_agent: 0,
             min_distance: None,
             offroad_time: 0.0,
             progress: 0.0,
@@ -255,13 +268,15 @@ pub fn table(rows: &[Row]) -> String {
     let ran: Vec<&Row> = rows.iter().filter(|r| r.error.is_none()).collect();
     let checked: Vec<bool> = ran.iter().filter_map(|r| r.check_passed()).collect();
     s.push_str(&format!(
-        "\nran {}/{} scenarios; goals reached {}/{}; {} with a collision; {} off the road; checker passed {}/{}; \
-         braking below -4.05 m/s^2 in {} steps ({} with a collision ahead otherwise)\n",
+        "\nran {}/{} scenarios; goals reached {}/{}; {} with a collision ({} egos collided, {} of them into an agent); \
+         {} off the road; checker passed {}/{}; braking below -4.05 m/s^2 in {} steps ({} with a collision ahead otherwise)\n",
         ran.len(),
         rows.len(),
         ran.iter().map(|r| r.goals_reached).sum::<usize>(),
         ran.iter().map(|r| r.goals).sum::<usize>(),
         ran.iter().filter(|r| r.collision.is_some()).count(),
+        ran.iter().map(|r| r.egos_collided).sum::<usize>(),
+        ran.iter().map(|r| r.egos_into_agent).sum::<usize>(),
         ran.iter().filter(|r| r.offroad_time > 0.0).count(),
         checked.iter().filter(|&&p| p).count(),
         checked.len(),

@@ -115,6 +115,10 @@ fn a_stratified_corpus_subset_runs_and_passes_the_reference_checks() {
         // Every file: the solution starts at the problem's state and covers every problem.
         assert_eq!(checks["starts_at_correct_state"], true, "{}: {checks}", r["scenario"]);
         assert_eq!(checks["solved_all_problems"], true, "{}: {checks}", r["scenario"]);
+        // No ego of any problem drove into an agent, and a file's first collision is counted
+        // among its egos' collisions.
+        assert_eq!(r["egos_into_agent"], 0, "{}: {}", r["scenario"], r["collision"]);
+        assert!(r["egos_collided"].as_u64().unwrap() >= u64::from(!r["collision"].is_null()), "{r}");
         if checks["passed"] != true {
             failed.push(format!("{}: {checks}", r["scenario"]));
         }
