@@ -18,6 +18,8 @@ pub const EXIT_MARGIN: f64 = 1.5;
 /// A goal that cannot be waited in is aimed at this long after its window opens (at most half
 /// the window) [s].
 const PASS_DELAY: f64 = 0.5;
+/// How far inside a goal's speed window the speed is aimed (at most a quarter of its width) [m/s].
+const WINDOW_MARGIN: f64 = 0.3;
 /// A goal's window end closer than this [s] is not hurried to any more.
 const LATE_SLACK: f64 = 0.5;
 
@@ -46,7 +48,7 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
         }
         // A goal whose speed window excludes stopping cannot be waited in: its middle is aimed
         // at a little into the window, so that a small region is passed while the window is open.
-        let pass_speed = goal.speed.map(|[lo, _]| lo).filter(|&lo| lo > MIN_GOAL_SPEED);
+        let pass_speed = aimed_window(goal.speed).map(|[lo, _]| lo).filter(|&lo| lo > MIN_GOAL_SPEED);
         let (aim, t_aim) = if pass_speed.is_some() {
             (station, t0 + (0.5 * (t1 - t0)).min(PASS_DELAY))
         } else {
@@ -63,7 +65,7 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
             };
         }
     }
-    if let Some([lo, hi]) = goal.speed {
+    if let Some([lo, hi]) = aimed_window(goal.speed) {
         let reach = remaining.max(0.0);
         v = v.min((hi * hi + 2.0 * APPROACH_DECEL * reach).sqrt());
         if reach < APPROACH_DISTANCE {
@@ -71,6 +73,18 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
         }
     }
     v
+}
+
+/// A goal's speed window as it is aimed at: [`WINDOW_MARGIN`] inside its edges (at most a
+/// quarter of its width; a lower edge at or below zero stays). The plan tracks its target within a few cm/s, and an ego aimed at
+/// the window's edge misses it by that much (USA_US101-3_3 against reacting traffic arrived at
+/// 8.619 m/s in a window ending at 8.601).
+fn aimed_window(window: Option<[f64; 2]>) -> Option<[f64; 2]> {
+    window.map(|[lo, hi]| {
+        let margin = WINDOW_MARGIN.min(0.25 * (hi - lo).max(0.0));
+        // A window that includes standing still keeps it: the ego may wait in the region.
+        [if lo > 0.0 { lo + margin } else { lo }, hi - margin]
+    })
 }
 
 /// The plan's acceleration bound at time `t` from station `s` at speed `v`: the vehicle's

@@ -214,6 +214,8 @@ fn goal_regions_take_polygons_lanes_and_windows() {
     assert_eq!(planner::plan::speed::speed_target(&limited.ego, 0.0, 0.0), 10.0);
     assert_eq!(target(3.0, exit - 0.5), 0.0, "waits inside the region");
     assert!(target(4.5, exit - 0.5) > 0.0, "the window is open");
+    // The speed window [0, 6] is aimed at 0.3 m/s inside its upper end, not at the edge.
+    assert!((target(4.5, station) - 5.7).abs() < 1e-9, "{}", target(4.5, station));
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { lanes = [\"a\"], time = [5.0, 4.0] }");
     assert!(m.contains("ego.goal.time") && m.contains("min <= max"), "{m}");
     let m = error_of("desired_speed = 10.0", "desired_speed = 10.0\ngoal = { x = 1.0, radius = 2.0 }");
