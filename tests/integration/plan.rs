@@ -588,13 +588,14 @@ desired_speed = 20.0
 
 #[test]
 fn several_cold_starts_keep_the_cheapest_plan_and_find_a_cheaper_one_on_real_traffic() {
-    // On USA_US101-3_3 the second-cheapest initial guess descends to a cheaper plan than the
-    // cheapest one does; on the others the cheapest guess's plan stays the best. One start
+    // On the corpus' USA_US101-30_1 the second-cheapest initial guess descends to a plan 5 %
+    // cheaper than the cheapest one does (USA_US101-3_3 did by 0.5 % until its speed window was
+    // aimed inside its edges); on the others the cheapest guess's plan stays the best. One start
     // gives the plan a single descent would, so several are never worse.
     let mut gained = 0;
-    for name in ["USA_US101-3_3_T-1", "USA_Lanker-1_3_T-1", "cut_in"] {
+    for name in ["corpus/USA_US101-30_1_T-1", "USA_US101-3_3_T-1", "USA_Lanker-1_3_T-1", "cut_in"] {
         let load = || {
-            if name.starts_with("USA") {
+            if name.starts_with("USA") || name.starts_with("corpus/") {
                 let f = crate::common::root().join(format!("../shared/data/commonroad/{name}.xml"));
                 planner::io::scenario::load(&f).unwrap_or_else(|e| panic!("{e}"))
             } else {
