@@ -257,7 +257,11 @@ pub fn table(rows: &[Row]) -> String {
             r.scenario,
             r.egos,
             r.goal,
-            r.collision.clone().unwrap_or_else(|| "none".into()),
+            match (&r.collision, r.egos_collided) {
+                (None, _) => "none".to_string(),
+                (Some(c), n) if n > 1 => format!("{c} (+{} more {})", n - 1, if n == 2 { "ego" } else { "egos" }),
+                (Some(c), _) => c.clone(),
+            },
             r.min_distance.map_or("-".into(), |d| format!("{d:.2}")),
             r.offroad_time,
             r.progress,
@@ -329,4 +333,28 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputErro
     serde_json::from_str(&text).map_err(|e| {
         InputError::new(path.display().to_string(), "", format!("expected a summary written by `planner replay`: {e}"))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_names_the_first_collision_and_counts_the_other_egos_that_collided() {
+        let row = |name: &str, collided: usize| Row {
+            collision: (collided > 0).then(|| "7 at 1.0 s, agent into ego".to_string()),
+            egos: 3,
+            egos_collided: collided,
+            ..Row::failed(name, "")
+        };
+        let rows = [
+            Row { error: None, ..row("a", 3) },
+            Row { error: None, ..row("b", 1) },
+            Row { error: None, ..row("c", 0) },
+        ];
+        let t = table(&rows);
+        assert!(t.contains("7 at 1.0 s, agent into ego (+2 more egos)"), "{t}");
+        assert!(t.lines().any(|l| l.starts_with("b ") && l.contains("agent into ego") && !l.contains("more")), "{t}");
+        assert!(t.contains("2 with a collision (4 egos collided, 0 of them into an agent)"), "{t}");
+    }
 }
