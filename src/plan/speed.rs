@@ -37,6 +37,7 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
     let desired = ego.cruise_at(s);
     let (Some(goal), Some(station)) = (ego.target(), ego.goal_station) else { return desired };
     let remaining = station - s;
+    let window = aimed_window(goal.speed);
     let mut v = desired;
     if let Some([t0, t1]) = goal.time {
         // Where no speed limit is set the desired speed is a guess (the initial speed, or the
@@ -48,7 +49,7 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
         }
         // A goal whose speed window excludes stopping cannot be waited in: its middle is aimed
         // at a little into the window, so that a small region is passed while the window is open.
-        let pass_speed = aimed_window(goal.speed).map(|[lo, _]| lo).filter(|&lo| lo > MIN_GOAL_SPEED);
+        let pass_speed = window.map(|[lo, _]| lo).filter(|&lo| lo > MIN_GOAL_SPEED);
         let (aim, t_aim) = if pass_speed.is_some() {
             (station, t0 + (0.5 * (t1 - t0)).min(PASS_DELAY))
         } else {
@@ -65,7 +66,7 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
             };
         }
     }
-    if let Some([lo, hi]) = aimed_window(goal.speed) {
+    if let Some([lo, hi]) = window {
         let reach = remaining.max(0.0);
         v = v.min((hi * hi + 2.0 * APPROACH_DECEL * reach).sqrt());
         if reach < APPROACH_DISTANCE {
@@ -76,9 +77,9 @@ pub fn speed_target(ego: &Ego, t: f64, s: f64) -> f64 {
 }
 
 /// A goal's speed window as it is aimed at: [`WINDOW_MARGIN`] inside its edges (at most a
-/// quarter of its width; a lower edge at or below zero stays). The plan tracks its target within a few cm/s, and an ego aimed at
-/// the window's edge misses it by that much (USA_US101-3_3 against reacting traffic arrived at
-/// 8.619 m/s in a window ending at 8.601).
+/// quarter of its width; a lower edge at or below zero stays). The plan tracks its target within
+/// a few cm/s, and an ego aimed at the window's edge misses it by that much (USA_US101-3_3
+/// against reacting traffic arrived at 8.619 m/s in a window ending at 8.601).
 fn aimed_window(window: Option<[f64; 2]>) -> Option<[f64; 2]> {
     window.map(|[lo, hi]| {
         let margin = WINDOW_MARGIN.min(0.25 * (hi - lo).max(0.0));
